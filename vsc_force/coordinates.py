@@ -175,13 +175,19 @@ class RpyCoordinate(Coordinate):
     (``pin.rpy.computeRpyJacobian`` in the world frame), the gradient row is
     (E⁻¹ J_ang)_k and its time derivative (E⁻¹ J̇_ang - E⁻¹ Ė E⁻¹ J_ang)_k.
 
+    With a ``reference`` orientation R0 (given as its rpy angles), the angles are those of
+    R0ᵀ R, so that a tool pointing down (roll = π) can be tracked without wrapping: the
+    rows use R0ᵀ J_ang and R0ᵀ J̇_ang.
+
     Attributes:
         angle: ``"roll"``, ``"pitch"`` or ``"yaw"`` (or 0, 1, 2).
         frame: Frame name; default the contact frame.
+        reference: rpy angles of the reference orientation R0 [rad]; default identity.
     """
 
     angle: str | int
     frame: str | None = None
+    reference: Sequence[float] | None = None
     kind = "rpy"
 
     def bind(self, robot, contact_frame):
@@ -198,6 +204,14 @@ class RpyCoordinate(Coordinate):
                                      f"{list(_RPY_AXES)}, got {self.angle!r}")
         self._fid = contact_frame if self.frame is None else robot.frame_id(self.frame)
         self._contact = self._fid == contact_frame
+        if self.reference is None:
+            self._R0T = None
+        else:
+            ref = np.array(self.reference, dtype=float).reshape(-1)
+            if ref.shape != (3,) or not np.all(np.isfinite(ref)):
+                raise InvalidCoordinates(f"rpy coordinate: reference must be 3 angles [rad], "
+                                         f"got {self.reference!r}")
+            self._R0T = pin.rpy.rpyToMatrix(ref).T
 
     @property
     def needs_angular(self):
@@ -207,6 +221,8 @@ class RpyCoordinate(Coordinate):
     def evaluate(self, kin):
         """ψ = rpy_k, row (E⁻¹ J_ang)_k, derivative (E⁻¹ (J̇_ang - Ė E⁻¹ J_ang))_k."""
         R, J_ang, dJ_ang = kin.angular(self._fid)
+        if self._R0T is not None:
+            R, J_ang, dJ_ang = self._R0T @ R, self._R0T @ J_ang, self._R0T @ dJ_ang
         rpy = pin.rpy.matrixToRpy(R)
         E = pin.rpy.computeRpyJacobian(rpy, _LWA)
         Einv = np.linalg.inv(E)
@@ -221,6 +237,8 @@ class RpyCoordinate(Coordinate):
         out = {"kind": "rpy", "angle": self.angle}
         if self.frame is not None:
             out["frame"] = self.frame
+        if self.reference is not None:
+            out["reference"] = [float(x) for x in self.reference]
         return out
 
     def describe(self):
@@ -232,7 +250,7 @@ class RpyCoordinate(Coordinate):
 COORDINATE_KINDS = {"joint": JointCoordinate, "position": PositionCoordinate,
                     "rpy": RpyCoordinate}
 _COORD_KEYS = {"joint": ("joint",), "position": ("direction", "origin"),
-               "rpy": ("angle", "frame")}
+               "rpy": ("angle", "frame", "reference")}
 _COORD_REQUIRED = {"joint": ("joint",), "position": ("direction",), "rpy": ("angle",)}
 
 
