@@ -268,8 +268,8 @@ def reference_torque(controller: VscController, t: float, q: np.ndarray, v: np.n
     e_p = st.r[m:] - r_pd
     de_p = st.r_dot[m:] - dr_pd
     e_f = f - f_d
-    I = c.integral if integral is None else np.asarray(integral, dtype=float)
-    s = np.concatenate([np.diag(g.Kf) @ I, de_p + np.diag(g.Kp) @ e_p])
+    integ = c.integral if integral is None else np.asarray(integral, dtype=float)
+    s = np.concatenate([np.diag(g.Kf) @ integ, de_p + np.diag(g.Kp) @ e_p])
     rdot_eq = np.concatenate([-s[:m], dr_pd - np.diag(g.Kp) @ e_p])
     rddot_eq = np.concatenate([-np.diag(g.Kf) @ e_f, ddr_pd - np.diag(g.Kp) @ de_p])
     T1 = td.M @ rddot_eq + td.C @ rdot_eq + td.g + td.B @ f - np.diag(g.Ks) @ s

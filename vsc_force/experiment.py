@@ -18,8 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import BOUND_NAMES, BoundsReport, RobustBounds, WorldSample, compute_bounds
-from .bounds import configuration_on_track
+from .bounds import (
+    BOUND_NAMES,
+    BoundsReport,
+    RobustBounds,
+    WorldSample,
+    compute_bounds,
+    configuration_on_track,
+)
 from .certificates import (
     ContactCertificate,
     ReachingCertificate,
