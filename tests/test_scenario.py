@@ -74,7 +74,7 @@ def test_not_toml(tmp_path):
 def test_missing_required(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('name = "x"\n[robot]\nmodel = "ums2"\n')
-    with pytest.raises(ScenarioError, match="missing required key 'plant.surfaces'"):
+    with pytest.raises(ScenarioError, match=r"missing required key 'plant\.surfaces'"):
         Scenario.load(str(path))
 
 
