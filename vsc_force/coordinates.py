@@ -15,6 +15,7 @@ J_q = [D J; J_qp] (Eq. 8, nv x nv), J̇_q and J̇_q v, and refuses a near-singul
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -263,7 +264,7 @@ def coordinate_from_spec(spec: Mapping) -> Coordinate:
     if not isinstance(spec, Mapping):
         raise InvalidCoordinates(f"a coordinate must be a table with a 'kind', got {spec!r}")
     kind = spec.get("kind")
-    if kind not in COORDINATE_KINDS:
+    if not isinstance(kind, str) or kind not in COORDINATE_KINDS:
         raise InvalidCoordinates(f"unknown coordinate kind {kind!r}; valid kinds are "
                                  f"{sorted(COORDINATE_KINDS)}")
     valid = _COORD_KEYS[kind]
@@ -344,7 +345,9 @@ class ConstraintCoordinates:
         if not isinstance(surfaces, SurfaceStack):
             surfaces = SurfaceStack(surfaces)
         self.surfaces = surfaces
-        self.psi = list(psi)
+        # Binding stores robot-specific indices on a component: bind copies, so that one
+        # Ψ list can serve several robots or contact frames.
+        self.psi = [copy.copy(c) for c in psi]
         m, nv = surfaces.m, robot.nv
         if len(self.psi) != nv - m:
             raise InvalidCoordinates(

@@ -59,7 +59,14 @@ def interaction_matrix(D: np.ndarray, pdot: np.ndarray, mu: float,
 
     Returns:
         L (3 x m). With μ = 0, L = Dᵀ.
+
+    Raises:
+        InvalidInput: μ is negative or not finite, or v_reg is not positive.
     """
+    if not np.isfinite(mu) or mu < 0.0:
+        raise InvalidInput(f"friction coefficient mu must be a finite number >= 0, got {mu!r}")
+    if not v_reg > 0.0:
+        raise InvalidInput(f"sliding regularization v_reg must be > 0 [m/s], got {v_reg!r}")
     L = np.array(D, dtype=float).T.copy()
     if mu:
         w = np.linalg.norm(D, axis=1)

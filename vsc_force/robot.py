@@ -59,6 +59,19 @@ def example_robot_names() -> tuple[str, ...]:
     return tuple(sorted(ROBOTS))
 
 
+def _unknown_robot(name: str) -> UnknownRobot:
+    """An UnknownRobot whose message lists every valid name.
+
+    The project's own robots come first; the example-robot-data names follow in full
+    (a single sorted list cut at 40 names hid ``ums2`` among the cut ones).
+    """
+    err = UnknownRobot(name, builtin_robot_names())
+    erd_names = ", ".join(repr(n) for n in example_robot_names())
+    if erd_names:
+        err.args = (f"{err.args[0]}, or an example-robot-data name: {erd_names}",)
+    return err
+
+
 @dataclass
 class RobotTerms:
     """Joint-space terms at one state (q, v) for one contact frame.
@@ -145,7 +158,7 @@ class Robot:
         reference_q = None
         if text.endswith(".urdf") or path.is_file():
             if not path.is_file():
-                raise UnknownRobot(text, builtin_robot_names() + list(example_robot_names()))
+                raise _unknown_robot(text)
             model, visual, collision = _load_urdf(path)
             name = path.stem
             source = str(path)
@@ -162,7 +175,7 @@ class Robot:
             reference_q = getattr(wrapper, "q0", None)
             name, source = text, f"example-robot-data:{text}"
         else:
-            raise UnknownRobot(text, builtin_robot_names() + list(example_robot_names()))
+            raise _unknown_robot(text)
 
         if locked_joints:
             model, visual, collision = _lock_joints(

@@ -13,6 +13,7 @@ Each surface gives φ(p) [m, or m times the normal's length for a plane], its gr
 
 from __future__ import annotations
 
+import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -32,6 +33,15 @@ def _vector3(value, name: str, kind: str) -> np.ndarray:
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise InvalidSurface(f"{kind}: {name} must be 3 finite numbers, got {value!r}")
     return arr
+
+
+def _radius(value, kind: str) -> float:
+    # numbers.Real admits numpy scalars (np.int64, np.float32), which the check
+    # isinstance(value, (int, float)) refused with a "must be positive" message.
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not np.isfinite(value) or value <= 0):
+        raise InvalidSurface(f"{kind}: radius must be a positive number [m], got {value!r}")
+    return float(value)
 
 
 def _side(value: str, kind: str) -> float:
@@ -136,11 +146,10 @@ class Sphere(Surface):
 
     def __init__(self, center: Sequence[float], radius: float, side: str = "outside"):
         c = _vector3(center, "center", "sphere")
-        if not isinstance(radius, (int, float)) or not np.isfinite(radius) or radius <= 0:
-            raise InvalidSurface(f"sphere: radius must be a positive number [m], got {radius!r}")
+        radius = _radius(radius, "sphere")
         _side(side, "sphere")
         object.__setattr__(self, "center", c)
-        object.__setattr__(self, "radius", float(radius))
+        object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "side", side)
 
     @property
@@ -202,13 +211,11 @@ class Cylinder(Surface):
         norm = np.linalg.norm(a)
         if norm < 1e-12:
             raise InvalidSurface(f"cylinder: axis must be non-zero, got {list(axis)}")
-        if not isinstance(radius, (int, float)) or not np.isfinite(radius) or radius <= 0:
-            raise InvalidSurface(
-                f"cylinder: radius must be a positive number [m], got {radius!r}")
+        radius = _radius(radius, "cylinder")
         _side(side, "cylinder")
         object.__setattr__(self, "point", c)
         object.__setattr__(self, "axis", a / norm)
-        object.__setattr__(self, "radius", float(radius))
+        object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "side", side)
 
     @property
@@ -264,7 +271,7 @@ def surface_from_spec(spec: Mapping) -> Surface:
     if not isinstance(spec, Mapping):
         raise InvalidSurface(f"a surface must be a table with a 'kind', got {spec!r}")
     kind = spec.get("kind")
-    if kind not in SURFACE_KINDS:
+    if not isinstance(kind, str) or kind not in SURFACE_KINDS:
         raise InvalidSurface(
             f"unknown surface kind {kind!r}; valid kinds are {sorted(SURFACE_KINDS)}")
     valid = _SURFACE_KEYS[kind]
