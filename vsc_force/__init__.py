@@ -4,6 +4,9 @@ The variable structure controller of "VSC Motion and Force Control of Robot Mani
 in the Presence of Environmental Constraint Uncertainties" (1994), on any Pinocchio robot.
 """
 
+from .bounds import BoundsReport, RobustBounds, WorldSample, compute_bounds
+from .certificates import ContactCertificate, ReachingCertificate
+from .controller import Gains, VscController, build_controller, reference_torque
 from .coordinates import (
     ConstraintCoordinates,
     CoordinateState,
@@ -11,6 +14,14 @@ from .coordinates import (
     PositionCoordinate,
     RpyCoordinate,
     coordinate_from_spec,
+)
+from .disturbances import (
+    CallableDisturbance,
+    ConstantDisturbance,
+    Disturbance,
+    NoDisturbance,
+    SineDisturbance,
+    disturbance_from_spec,
 )
 from .exceptions import (
     AssumptionViolated,
@@ -27,45 +38,90 @@ from .exceptions import (
     UnknownRobot,
     VscForceError,
 )
+from .experiment import CheckReport, Experiment, build_experiment
 from .forces import ForceSelection, interaction_matrix, sliding_direction
+from .plant import ContactDynamics, Plant
+from .results import SimulationResult
 from .robot import Robot, RobotTerms
+from .scenario import Scenario
+from .simulation import simulate
 from .surfaces import Cylinder, Plane, Sphere, Surface, SurfaceStack, surface_from_spec
+from .trajectories import (
+    Circle,
+    Constant,
+    Cosine,
+    MinimumJerk,
+    Table,
+    Trajectory,
+    trajectory_from_spec,
+)
 from .transformed import TransformedDynamics, transformed_dynamics
 
 __version__ = "0.1.0"
 
 __all__ = [
     "AssumptionViolated",
+    "BoundsReport",
+    "CallableDisturbance",
+    "CheckReport",
+    "Circle",
+    "Constant",
+    "ConstantDisturbance",
     "ConstraintCoordinates",
+    "ContactCertificate",
+    "ContactDynamics",
     "CoordinateState",
+    "Cosine",
     "Cylinder",
+    "Disturbance",
+    "Experiment",
     "ForceSelection",
+    "Gains",
     "InvalidCoordinates",
     "InvalidInput",
     "InvalidSurface",
     "JointCoordinate",
+    "MinimumJerk",
+    "NoDisturbance",
     "Plane",
+    "Plant",
     "PositionCoordinate",
     "ProjectionFailed",
+    "ReachingCertificate",
     "Robot",
     "RobotTerms",
+    "RobustBounds",
     "RpyCoordinate",
+    "Scenario",
     "ScenarioError",
     "SimulationDiverged",
+    "SimulationResult",
+    "SineDisturbance",
     "SingularJacobian",
     "Sphere",
     "Surface",
     "SurfaceStack",
+    "Table",
+    "Trajectory",
     "TransformedDynamics",
     "UnknownFrame",
     "UnknownJoint",
     "UnknownLink",
     "UnknownRobot",
+    "VscController",
     "VscForceError",
+    "WorldSample",
     "__version__",
+    "build_controller",
+    "build_experiment",
+    "compute_bounds",
     "coordinate_from_spec",
+    "disturbance_from_spec",
     "interaction_matrix",
+    "reference_torque",
+    "simulate",
     "sliding_direction",
     "surface_from_spec",
+    "trajectory_from_spec",
     "transformed_dynamics",
 ]
