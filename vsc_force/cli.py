@@ -41,8 +41,9 @@ def _fmt(value, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
     return f"{value * scale:.{digits}g}{unit}"
 
 
-def print_summary(summary: dict, out=sys.stdout) -> None:
+def print_summary(summary: dict, out=None) -> None:
     """Print the short summary of a run."""
+    out = sys.stdout if out is None else out
     s = summary
     lines = [
         f"scenario {s['scenario']}: {s['duration']:g} s at {1e3 * s['sample_time']:g} ms "
@@ -64,8 +65,9 @@ def print_summary(summary: dict, out=sys.stdout) -> None:
     print("\n".join(lines), file=out)
 
 
-def print_check(report, name: str, out=sys.stdout) -> None:
+def print_check(report, name: str, out=None) -> None:
     """Print configured against computed bounds and the certificates."""
+    out = sys.stdout if out is None else out
     d = report.as_dict()
     conf, comp = d["bounds_configured"], d["bounds_computed"]
     rows = [f"scenario {name}: robust bounds (Eq. 14, 20)",

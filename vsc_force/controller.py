@@ -49,13 +49,15 @@ CONTROLLER_KINDS = ("vsc", "nominal", "none")
 
 def _positive_vector(value, name: str, dim: int) -> np.ndarray:
     try:
+        scalar = np.ndim(value) == 0
         arr = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise InvalidInput(f"{name} must be numbers, got {value!r}") from None
-    if arr.size == 1 and dim > 1:
+    if scalar:
         arr = np.full(dim, arr[0])
     if arr.size != dim:
-        raise InvalidInput(f"{name} must have length {dim}, got {arr.size}")
+        raise InvalidInput(f"{name} must have length {dim} (a scalar is broadcast), got "
+                           f"{arr.size}")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InvalidInput(f"{name} must be positive, got {arr.tolist()}")
     return arr
