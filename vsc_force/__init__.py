@@ -56,6 +56,7 @@ from .trajectories import (
     trajectory_from_spec,
 )
 from .transformed import TransformedDynamics, transformed_dynamics
+from .view import view
 
 __version__ = "0.1.0"
 
@@ -124,4 +125,5 @@ __all__ = [
     "surface_from_spec",
     "trajectory_from_spec",
     "transformed_dynamics",
+    "view",
 ]
