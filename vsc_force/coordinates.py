@@ -16,6 +16,7 @@ J_q = [D J; J_qp] (Eq. 8, nv x nv), J̇_q and J̇_q v, and refuses a near-singul
 from __future__ import annotations
 
 import copy
+import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -58,8 +59,22 @@ class _Kinematics:
         return self._angular[fid]
 
 
+def _check_scale(value, kind: str) -> float:
+    """A positive finite scale factor, else InvalidCoordinates."""
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not np.isfinite(value) or value <= 0):
+        raise InvalidCoordinates(f"{kind} coordinate: scale must be a positive number, got "
+                                 f"{value!r}")
+    return float(value)
+
+
 class Coordinate(ABC):
-    """One component ψ_i(q) of Ψ(q)."""
+    """One component ψ_i(q) of Ψ(q).
+
+    Every component carries a ``scale`` k > 0: ψ = k ψ_raw, its row k ∂ψ_raw/∂q. A length
+    k [m/rad] turns an angle into an arc length, so that the r-space inertia M(r) of
+    Eq. (10) has comparable entries for lengths and angles (its entry i scales by 1/k²).
+    """
 
     kind: str = "coordinate"
 
@@ -91,13 +106,16 @@ class JointCoordinate(Coordinate):
 
     Attributes:
         joint: The joint's name.
+        scale: Scale k > 0 [m/rad or -]; ψ = k q_j.
     """
 
     joint: str
+    scale: float = 1.0
     kind = "joint"
 
     def bind(self, robot, contact_frame):
         """Find the joint's velocity index."""
+        self._k = _check_scale(self.scale, "joint")
         jid = robot.joint_id(self.joint)
         jmodel = robot.model.joints[jid]
         if jmodel.nv != 1:
@@ -114,16 +132,16 @@ class JointCoordinate(Coordinate):
         else:
             value = float(q[self._idx_q])
         row = np.zeros(self._nv)
-        row[self._idx_v] = 1.0
-        return value, row, np.zeros(self._nv)
+        row[self._idx_v] = self._k
+        return self._k * value, row, np.zeros(self._nv)
 
     def spec(self):
         """Scenario table."""
-        return {"kind": "joint", "joint": self.joint}
+        return _with_scale({"kind": "joint", "joint": self.joint}, self.scale)
 
     def describe(self):
         """Label."""
-        return f"joint {self.joint}"
+        return _scaled_label(f"joint {self.joint}", self.scale)
 
 
 @dataclass
@@ -133,14 +151,17 @@ class PositionCoordinate(Coordinate):
     Attributes:
         direction: World direction d (normalized on binding).
         origin: Reference point o [m].
+        scale: Scale k > 0 [-]; ψ = k dᵀ(p - o).
     """
 
     direction: Sequence[float]
     origin: Sequence[float] = (0.0, 0.0, 0.0)
+    scale: float = 1.0
     kind = "position"
 
     def bind(self, robot, contact_frame):
         """Normalize the direction."""
+        self._k = _check_scale(self.scale, "position")
         d = np.array(self.direction, dtype=float).reshape(-1)
         o = np.array(self.origin, dtype=float).reshape(-1)
         if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-12:
@@ -152,20 +173,21 @@ class PositionCoordinate(Coordinate):
                 f"position coordinate: origin must be 3 finite numbers, got {self.origin!r}")
         self._d = d / np.linalg.norm(d)
         self._o = o
+        self._kd = self._k * self._d
 
     def evaluate(self, kin):
         """ψ = dᵀ(p - o), row = dᵀ J, derivative dᵀ J̇."""
-        t = kin.terms
-        return float(self._d @ (t.p - self._o)), self._d @ t.J, self._d @ t.dJ
+        t, kd = kin.terms, self._kd
+        return float(kd @ (t.p - self._o)), kd @ t.J, kd @ t.dJ
 
     def spec(self):
         """Scenario table."""
-        return {"kind": "position", "direction": list(map(float, self.direction)),
-                "origin": list(map(float, self.origin))}
+        return _with_scale({"kind": "position", "direction": list(map(float, self.direction)),
+                            "origin": list(map(float, self.origin))}, self.scale)
 
     def describe(self):
         """Label."""
-        return f"position along {np.round(self._d, 3).tolist()}"
+        return _scaled_label(f"position along {np.round(self._d, 3).tolist()}", self.scale)
 
 
 @dataclass
@@ -184,15 +206,18 @@ class RpyCoordinate(Coordinate):
         angle: ``"roll"``, ``"pitch"`` or ``"yaw"`` (or 0, 1, 2).
         frame: Frame name; default the contact frame.
         reference: rpy angles of the reference orientation R0 [rad]; default identity.
+        scale: Scale k > 0 [m/rad or -]; ψ = k rpy_k.
     """
 
     angle: str | int
     frame: str | None = None
     reference: Sequence[float] | None = None
+    scale: float = 1.0
     kind = "rpy"
 
     def bind(self, robot, contact_frame):
         """Resolve the angle index and the frame."""
+        self._scale = _check_scale(self.scale, "rpy")
         if isinstance(self.angle, str):
             if self.angle not in _RPY_AXES:
                 raise InvalidCoordinates(f"rpy coordinate: angle must be one of "
@@ -231,7 +256,8 @@ class RpyCoordinate(Coordinate):
         rpy_dot = rows @ kin.v
         Edot = pin.rpy.computeRpyJacobianTimeDerivative(rpy, rpy_dot, _LWA)
         drows = Einv @ (dJ_ang - Edot @ rows)
-        return float(rpy[self._k]), rows[self._k].copy(), drows[self._k].copy()
+        k = self._scale
+        return k * float(rpy[self._k]), k * rows[self._k], k * drows[self._k]
 
     def spec(self):
         """Scenario table."""
@@ -240,18 +266,28 @@ class RpyCoordinate(Coordinate):
             out["frame"] = self.frame
         if self.reference is not None:
             out["reference"] = [float(x) for x in self.reference]
-        return out
+        return _with_scale(out, self.scale)
 
     def describe(self):
         """Label."""
         name = ("roll", "pitch", "yaw")[self._k]
-        return f"{name} of {self.frame or 'contact frame'}"
+        return _scaled_label(f"{name} of {self.frame or 'contact frame'}", self.scale)
+
+
+def _with_scale(table: dict, scale) -> dict:
+    if float(scale) != 1.0:
+        table["scale"] = float(scale)
+    return table
+
+
+def _scaled_label(label: str, scale) -> str:
+    return label if float(scale) == 1.0 else f"{float(scale):.4g} x {label}"
 
 
 COORDINATE_KINDS = {"joint": JointCoordinate, "position": PositionCoordinate,
                     "rpy": RpyCoordinate}
-_COORD_KEYS = {"joint": ("joint",), "position": ("direction", "origin"),
-               "rpy": ("angle", "frame", "reference")}
+_COORD_KEYS = {"joint": ("joint", "scale"), "position": ("direction", "origin", "scale"),
+               "rpy": ("angle", "frame", "reference", "scale")}
 _COORD_REQUIRED = {"joint": ("joint",), "position": ("direction",), "rpy": ("angle",)}
 
 

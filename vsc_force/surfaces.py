@@ -9,6 +9,13 @@ at x > α y and F_x > 0.
 Each surface gives φ(p) [m, or m times the normal's length for a plane], its gradient
 ∇φ (3) and its Hessian ∇²φ (3 x 3). :class:`SurfaceStack` stacks m ≤ 3 of them into
 Φ ∈ Rᵐ, D = ∂Φ/∂p (m x 3, Eq. 3) and the time derivative Ḋ along a motion.
+
+Misplaced surfaces (the true surface of Eq. 2 against its estimate of Eq. 12): every
+scenario table also takes ``tilt`` [deg] about ``tilt_axis`` (a world direction, default
+[1, 0, 0]) through the surface's reference point (a plane's ``point``, a sphere's
+``center``, a cylinder's axis ``point``), then ``shift`` [m]: a world vector, or a distance
+along ``shift_direction`` (default a plane's unit normal, [0, 0, 1] for the others). See
+:meth:`Surface.moved`.
 """
 
 from __future__ import annotations
@@ -71,6 +78,23 @@ class Surface(ABC):
     def spec(self) -> dict:
         """The surface as a scenario-file table (``kind`` plus parameters)."""
 
+    @property
+    def reference_point(self) -> np.ndarray:
+        """The point a tilt turns about [m] (plane point, sphere centre, axis point)."""
+        raise InvalidSurface(f"a {self.kind} surface has no reference point")
+
+    def moved(self, rotation: np.ndarray, translation: np.ndarray) -> Surface:
+        """The surface after the rigid motion p -> c + R (p - c) + d.
+
+        Args:
+            rotation: R (3 x 3), a rotation about the reference point c.
+            translation: d (3) [m], applied after the rotation.
+
+        Raises:
+            InvalidSurface: The surface kind cannot be tilted or shifted.
+        """
+        raise InvalidSurface(f"a {self.kind} surface cannot be tilted or shifted")
+
     def closest_point(self, p: np.ndarray) -> np.ndarray:
         """A point of the surface near p (used for drawing and initial guesses)."""
         p = np.asarray(p, dtype=float)
@@ -124,6 +148,15 @@ class Plane(Surface):
     def spec(self):
         """Scenario table of the plane."""
         return {"kind": "plane", "point": self.point.tolist(), "normal": self.normal.tolist()}
+
+    @property
+    def reference_point(self):
+        """The plane's point p0."""
+        return self.point.copy()
+
+    def moved(self, rotation, translation):
+        """Plane through p0 + d with normal R n (the normal's length is kept)."""
+        return Plane(self.point + translation, rotation @ self.normal)
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,6 +216,15 @@ class Sphere(Surface):
         """Scenario table of the sphere."""
         return {"kind": "sphere", "center": self.center.tolist(), "radius": self.radius,
                 "side": self.side}
+
+    @property
+    def reference_point(self):
+        """The centre c."""
+        return self.center.copy()
+
+    def moved(self, rotation, translation):
+        """Sphere of centre c + d (a rotation about the centre changes nothing)."""
+        return Sphere(self.center + translation, self.radius, self.side)
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,6 +294,15 @@ class Cylinder(Surface):
         return {"kind": "cylinder", "point": self.point.tolist(), "axis": self.axis.tolist(),
                 "radius": self.radius, "side": self.side}
 
+    @property
+    def reference_point(self):
+        """The axis point."""
+        return self.point.copy()
+
+    def moved(self, rotation, translation):
+        """Cylinder of axis (point + d, R axis)."""
+        return Cylinder(self.point + translation, rotation @ self.axis, self.radius, self.side)
+
 
 SURFACE_KINDS: dict[str, type[Surface]] = {"plane": Plane, "sphere": Sphere,
                                            "cylinder": Cylinder}
@@ -261,8 +312,63 @@ _REQUIRED_KEYS = {"plane": ("point", "normal"), "sphere": ("center", "radius"),
                   "cylinder": ("point", "axis", "radius")}
 
 
+MOTION_KEYS = ("tilt", "tilt_axis", "shift", "shift_direction")
+"""Keys every surface table takes to misplace the surface (see :func:`rotation_about`)."""
+
+
+def rotation_about(axis: Sequence[float], angle_deg: float) -> np.ndarray:
+    """Rotation matrix of ``angle_deg`` [deg] about ``axis`` (right-hand rule, Rodrigues).
+
+    Raises:
+        InvalidSurface: The axis is not 3 finite numbers or is zero, or the angle is not a
+            finite number.
+    """
+    a = _vector3(axis, "tilt_axis", "tilt")
+    norm = float(np.linalg.norm(a))
+    if norm < 1e-12:
+        raise InvalidSurface(f"tilt: tilt_axis must be non-zero, got {list(axis)}")
+    if (isinstance(angle_deg, bool) or not isinstance(angle_deg, numbers.Real)
+            or not np.isfinite(angle_deg)):
+        raise InvalidSurface(f"tilt must be a finite angle [deg], got {angle_deg!r}")
+    k = a / norm
+    th = np.radians(float(angle_deg))
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * (K @ K)
+
+
+def _motion(surface: Surface, spec: Mapping) -> Surface:
+    """Apply the ``tilt``/``shift`` keys of a scenario table to a surface."""
+    kind = surface.kind
+    tilt = spec.get("tilt", 0.0)
+    R = rotation_about(spec.get("tilt_axis", (1.0, 0.0, 0.0)), tilt)
+    shift = spec.get("shift", 0.0)
+    if isinstance(shift, (list, tuple, np.ndarray)):
+        if "shift_direction" in spec:
+            raise InvalidSurface(f"{kind}: shift is a world vector [m]; shift_direction "
+                                 "applies only to a scalar shift")
+        d = _vector3(shift, "shift", kind)
+    else:
+        if (isinstance(shift, bool) or not isinstance(shift, numbers.Real)
+                or not np.isfinite(shift)):
+            raise InvalidSurface(f"{kind}: shift must be a distance [m] or 3 numbers, got "
+                                 f"{shift!r}")
+        default = (surface.normal if isinstance(surface, Plane) else (0.0, 0.0, 1.0))
+        u = _vector3(spec.get("shift_direction", default), "shift_direction", kind)
+        if np.linalg.norm(u) < 1e-12:
+            raise InvalidSurface(f"{kind}: shift_direction must be non-zero, got {list(u)}")
+        d = float(shift) * u / np.linalg.norm(u)
+    if float(tilt) == 0.0 and not np.any(d):
+        return surface
+    return surface.moved(R, d)
+
+
 def surface_from_spec(spec: Mapping) -> Surface:
     """Build a surface from a scenario table such as ``{kind = "plane", ...}``.
+
+    Besides the kind's keys, every table takes the motion keys of :data:`MOTION_KEYS`:
+    ``tilt`` [deg] about ``tilt_axis`` (default [1, 0, 0]) through the reference point,
+    then ``shift`` [m] (a world vector, or a distance along ``shift_direction``, default
+    a plane's unit normal and [0, 0, 1] for spheres and cylinders).
 
     Raises:
         InvalidSurface: Unknown kind (lists the kinds), missing or unknown keys (lists the
@@ -275,15 +381,16 @@ def surface_from_spec(spec: Mapping) -> Surface:
         raise InvalidSurface(
             f"unknown surface kind {kind!r}; valid kinds are {sorted(SURFACE_KINDS)}")
     valid = _SURFACE_KEYS[kind]
-    unknown = [k for k in spec if k != "kind" and k not in valid]
+    unknown = [k for k in spec if k != "kind" and k not in valid and k not in MOTION_KEYS]
     if unknown:
-        raise InvalidSurface(f"{kind}: unknown key {unknown[0]!r}; valid keys are {list(valid)}")
+        raise InvalidSurface(f"{kind}: unknown key {unknown[0]!r}; valid keys are "
+                             f"{list(valid) + list(MOTION_KEYS)}")
     missing = [k for k in _REQUIRED_KEYS[kind] if k not in spec]
     if missing:
         raise InvalidSurface(f"{kind}: missing key {missing[0]!r}; required keys are "
                              f"{list(_REQUIRED_KEYS[kind])}")
     args = {k: spec[k] for k in valid if k in spec}
-    return SURFACE_KINDS[kind](**args)
+    return _motion(SURFACE_KINDS[kind](**args), spec)
 
 
 class SurfaceStack:
@@ -346,6 +453,26 @@ class SurfaceStack:
             D[i] = s.gradient(p)
             Ddot[i] = s.hessian(p) @ pdot
         return phi, D, Ddot
+
+    def closest_point(self, p: np.ndarray, iterations: int = 50) -> np.ndarray:
+        """A point on all m surfaces near p: Newton steps p <- p - D⁺ Φ(p).
+
+        Raises:
+            InvalidSurface: The iteration did not reach |Φ| < 1e-10 (e.g. the surfaces
+                do not meet); states how far it got.
+        """
+        p = np.array(p, dtype=float)
+        phi = self.value(p)
+        for _ in range(iterations):
+            if float(np.max(np.abs(phi))) < 1e-13:
+                break
+            p = p - np.linalg.pinv(self.jacobian(p)) @ phi
+            phi = self.value(p)
+        if not float(np.max(np.abs(phi))) < 1e-10:
+            raise InvalidSurface(f"no point common to the {self.m} surfaces was found near "
+                                 f"{np.round(p, 6).tolist()} (|Phi| = "
+                                 f"{np.abs(phi).tolist()}); do the surfaces meet?")
+        return p
 
     def tangent_basis(self, p: np.ndarray) -> np.ndarray:
         """Orthonormal basis of the common tangent space at p (3 x (3 - m)).
