@@ -6,10 +6,18 @@ controller with its estimated model and surfaces, the trajectories, the initial 
 the true surface, and the robust bounds (configured and/or computed from the
 ``[uncertainty]`` box, Remark 1). :meth:`Experiment.check` gives the paper's a-priori
 verdicts (Eq. 20, Eq. 26, Theorem 2) without simulating.
+
+The start: ``initial.q`` names joint values (the others neutral); Ψ is the scenario's
+``controller.coordinates`` or, for ``"default"``, the arm default of
+:func:`~vsc_force.coordinates.default_coordinates` built at that guess on the estimated
+model and surfaces. The guess is projected onto the true surfaces by Newton's method on
+Eq. (6), holding Ψ at its value at the guess (``trajectory.position.origin = "start"``,
+the trajectory then starts at the projected Ψ(q0)) or at r_pd(0) + e_p(0) (absolute).
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import itertools
 from collections.abc import Mapping
@@ -33,14 +41,19 @@ from .certificates import (
     reaching_certificate,
 )
 from .controller import Gains, VscController
-from .coordinates import ConstraintCoordinates, Coordinate, coordinate_from_spec
+from .coordinates import (
+    ConstraintCoordinates,
+    Coordinate,
+    coordinate_from_spec,
+    default_coordinates,
+)
 from .disturbances import disturbance_from_spec
 from .exceptions import AssumptionViolated, ScenarioError, VscForceError
 from .forces import ForceSelection
 from .plant import Plant
 from .robot import Robot
 from .scenario import Scenario
-from .surfaces import SurfaceStack, surface_from_spec
+from .surfaces import MOTION_KEYS, SurfaceStack, surface_from_spec
 from .trajectories import Trajectory, trajectory_from_spec
 from .transformed import transformed_dynamics
 
@@ -86,6 +99,7 @@ class CheckReport:
         contact: Theorem 2's verdict.
         report: Norms and extremes from the bound computation.
         warnings: Things a user should know (near-singular J_q, bounds below computed).
+        coordinates: Labels of r = [Φ; Ψ] (the Ψ the controller tracks).
     """
 
     bounds_configured: RobustBounds | None
@@ -96,10 +110,12 @@ class CheckReport:
     contact: ContactCertificate
     report: BoundsReport
     warnings: list[str] = field(default_factory=list)
+    coordinates: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
         """JSON document with the keys of ``vsc-force check --json``."""
         return {
+            "coordinates": list(self.coordinates),
             "bounds_configured": (None if self.bounds_configured is None
                                   else self.bounds_configured.as_dict()),
             "bounds_computed": self.bounds_computed.as_dict(),
@@ -217,10 +233,9 @@ class Experiment:
                 if c > u * (1 + 1e-6) + 1e-9:
                     notes.append(f"configured {name} = {u:.4g} is below the computed "
                                  f"{c:.4g}: Theorem 1 is not guaranteed")
-        if report.worst_condition > 1e4:
-            notes.append(f"J_q is close to singular along the desired trajectory: condition "
-                         f"number {report.worst_condition:.3g} at t = "
-                         f"{report.worst_condition_time:.3g} s")
+        limit = float(self.scenario.data["analysis"]["warn_condition"])
+        if report.worst_condition > limit:
+            notes.append(self._condition_warning(report, limit))
         s0 = self.initial_switching()
         st = self.coordinates.evaluate(self.q0, self.v0, check=False)
         M_r0 = transformed_dynamics(st).M
@@ -232,8 +247,26 @@ class Experiment:
         self._check = CheckReport(bounds_configured=self.bounds_configured,
                                   bounds_computed=computed, bounds_used=used,
                                   gamma_ok=bool(gamma_ok), reaching=reaching, contact=contact,
-                                  report=report, warnings=notes)
+                                  report=report, warnings=notes,
+                                  coordinates=self.coordinates_hat.labels())
         return self._check
+
+    def _condition_warning(self, report: BoundsReport, limit: float) -> str:
+        """Where along the desired trajectory J_q comes closest to singular."""
+        t = report.worst_condition_time
+        r_pd = self.position_trajectory(t)[0]
+        where = f"t = {t:.3g} s, Psi_d = {np.round(r_pd, 4).tolist()}"
+        try:
+            q = configuration_on_track(self.coordinates, r_pd, self.q0)
+            p = self.robot.frame_position(q, self.coordinates.frame_id)
+            where += (f", contact point {np.round(p, 4).tolist()} m, q = "
+                      f"{np.round(q, 3).tolist()}")
+        except VscForceError:
+            pass
+        return (f"J_q is close to singular along the desired trajectory: worst condition "
+                f"number {report.worst_condition:.3g} (warned above analysis.warn_condition "
+                f"= {limit:g}) at {where}; move the start configuration or the trajectory "
+                "away from the singularity, or choose other Psi components")
 
 
 # ---------------------------------------------------------------------- builders
@@ -271,6 +304,69 @@ def _coordinates(specs, key: str) -> list[Coordinate]:
         with _context(f"{key}.{i}"):
             out.append(coordinate_from_spec(spec))
     return out
+
+
+_DEFAULT_PSI_KEYS = ("redundant_joints", "tangent")
+
+
+def _psi(ctrl: Mapping, robot_hat: Robot, frame: str, surfaces: SurfaceStack,
+         q_guess: np.ndarray) -> list[Coordinate]:
+    """Ψ's components: the scenario's list, or the arm default built at the guess."""
+    spec = ctrl["coordinates"]
+    if spec != "default":
+        for key in _DEFAULT_PSI_KEYS:
+            if key in ctrl:
+                raise ScenarioError(f"controller.{key}: applies only to the default Psi "
+                                    "(controller.coordinates = \"default\" or omitted), but "
+                                    "controller.coordinates lists the components")
+        return _coordinates(spec, "controller.coordinates")
+    with _context("controller.coordinates"):
+        return default_coordinates(robot_hat, frame, surfaces, q_guess,
+                                   redundant_joints=ctrl.get("redundant_joints"),
+                                   tangent=ctrl.get("tangent"),
+                                   scaling=ctrl.get("coordinate_scaling", "inertia"))
+
+
+def _project_start(coords: ConstraintCoordinates, psi_target: np.ndarray,
+                   q_guess: np.ndarray, key: str) -> np.ndarray:
+    """The configuration on the true surfaces with Ψ = psi_target (Newton on Eq. 6).
+
+    Raises:
+        ScenarioError: Newton did not converge; says how far from the surfaces it got.
+    """
+    m = coords.m
+    target = np.concatenate([np.zeros(m), np.asarray(psi_target, dtype=float)])
+    with _context(key):
+        start = _surface_distance(coords, q_guess)
+        q, residual = coords.solve(target, q_guess, tol=1e-11, max_iterations=200)
+    if residual < 1e-8:
+        return q
+    with _context(key):
+        distance = _surface_distance(coords, q)
+        psi_error = float(np.max(np.abs(coords.value(q)[m:] - target[m:])))
+    raise ScenarioError(
+        f"{key}: the initial guess cannot be projected onto the true surface(s): its contact "
+        f"point starts {start:.3g} m from them and after 200 damped Newton steps on Eq. (6) "
+        f"it is still {distance:.3g} m away (Psi off by {psi_error:.3g}); start the arm "
+        "closer to the surface (initial.q) or move the surface within reach")
+
+
+def _surface_distance(coords: ConstraintCoordinates, q: np.ndarray) -> float:
+    """Largest |φ_i| / ‖∇φ_i‖ at the contact point [m]: a distance to the surfaces."""
+    p = coords.robot.frame_position(q, coords.frame_id)
+    phi = coords.surfaces.value(p)
+    grad = np.linalg.norm(coords.surfaces.jacobian(p), axis=1)
+    return float(np.max(np.abs(phi) / np.maximum(grad, 1e-300)))
+
+
+def _check_independent(surfaces: SurfaceStack, p: np.ndarray, key: str) -> None:
+    """Refuse m ≥ 2 surfaces whose normals are parallel near the contact point p."""
+    if surfaces.m < 2:
+        return
+    with _context(key):
+        with contextlib.suppress(VscForceError):  # if they do not meet, p's normals tell
+            p = surfaces.closest_point(p)
+        surfaces.check_independent(p, min_angle=np.radians(1.0))
 
 
 def _force_selection(spec: Mapping, m: int) -> ForceSelection:
@@ -344,11 +440,23 @@ def _get_path(table: Mapping, path: str):
     return node
 
 
+def _with_motion_default(plant: dict, path: str) -> None:
+    """Give a surface the tilt/shift key ``path`` names (0) when its table lacks it."""
+    parts = path.split(".")
+    if len(parts) != 3 or parts[0] != "surfaces" or parts[2] not in MOTION_KEYS[::2]:
+        return
+    surfaces = plant.get("surfaces")
+    if (isinstance(surfaces, list) and parts[1].isdigit() and int(parts[1]) < len(surfaces)
+            and isinstance(surfaces[int(parts[1])], dict)):
+        surfaces[int(parts[1])].setdefault(parts[2], 0.0)
+
+
 def _uncertain_parameters(data: Mapping) -> list[tuple[str, float, float]]:
     params = []
-    plant = data["plant"]
+    plant = copy.deepcopy(data["plant"])
     for raw_path, interval in data["uncertainty"].items():
         path = raw_path[len("plant."):] if raw_path.startswith("plant.") else raw_path
+        _with_motion_default(plant, path)
         if path.startswith("link_masses.") or path.startswith("link_mass_scale."):
             table, link = path.split(".", 1)
             plant.setdefault(table, {})
@@ -373,6 +481,7 @@ def _plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
         if table in ("link_masses", "link_mass_scale") and "." not in link:
             out.setdefault(table, {})[link] = value
             continue
+        _with_motion_default(out, path)
         current = _get_path(out, path)
         if isinstance(current, list):
             value = [value] * len(current)
@@ -380,7 +489,7 @@ def _plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
     return out
 
 
-def _world_samples(data: Mapping, base: Robot, frame: str, psi_specs,
+def _world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate],
                    max_condition: float) -> list[WorldSample]:
     params = _uncertain_parameters(data)
     nv = base.nv
@@ -401,9 +510,8 @@ def _world_samples(data: Mapping, base: Robot, frame: str, psi_specs,
         label = ", ".join(f"{k}={v:g}" for k, v in assignment.items()) or "nominal"
         robot = _model_variant(base, plant, frame, "plant")
         surfaces = _surfaces(plant["surfaces"], "plant.surfaces")
-        coords = ConstraintCoordinates(robot, frame, surfaces,
-                                       _coordinates(psi_specs, "controller.coordinates"),
-                                       max_condition)
+        with _context("uncertainty"):
+            coords = ConstraintCoordinates(robot, frame, surfaces, psi, max_condition)
         with _context("plant.disturbance"):
             disturbance = disturbance_from_spec(plant["disturbance"], nv)
         peak = None if disturbance is None else disturbance.peak()
@@ -438,15 +546,18 @@ def build_experiment(scenario: Scenario) -> Experiment:
     if hat_surfaces.m != m:
         raise ScenarioError(f"controller.surfaces: the controller estimates {hat_surfaces.m} "
                             f"surface(s) but the plant has m = {m}")
-    psi_specs = data["controller"]["coordinates"]
+    init = data["initial"]
+    with _context("initial.q"):
+        q_guess = base.configuration(init.get("q") or {})
+    p_guess = base.frame_position(q_guess, frame)
+    _check_independent(hat_surfaces, p_guess, "controller.surfaces")
+    _check_independent(true_surfaces, p_guess, "plant.surfaces")
+    ctrl = data["controller"]
+    psi = _psi(ctrl, robot_hat, frame, hat_surfaces, q_guess)
     max_condition = float(data["analysis"]["max_condition"])
     with _context("controller.coordinates"):
-        coords = ConstraintCoordinates(robot, frame, true_surfaces,
-                                       _coordinates(psi_specs, "controller.coordinates"),
-                                       max_condition)
-        coords_hat = ConstraintCoordinates(robot_hat, frame, hat_surfaces,
-                                           _coordinates(psi_specs, "controller.coordinates"),
-                                           max_condition)
+        coords = ConstraintCoordinates(robot, frame, true_surfaces, psi, max_condition)
+        coords_hat = ConstraintCoordinates(robot_hat, frame, hat_surfaces, psi, max_condition)
     plant_spec = data["plant"]
     with _context("plant.disturbance"):
         disturbance = disturbance_from_spec(plant_spec["disturbance"], nv)
@@ -465,39 +576,38 @@ def build_experiment(scenario: Scenario) -> Experiment:
                                         scenario.base_dir)
     with _context("trajectory.force"):
         force = trajectory_from_spec(traj["force"], m, "trajectory.force", scenario.base_dir)
+    if traj["force"].get("origin", "absolute") != "absolute":
+        raise ScenarioError("trajectory.force.origin: a force trajectory is absolute [N]; "
+                            f"only 'absolute' is valid, got {traj['force'].get('origin')!r}")
 
-    init = data["initial"]
     e_p0 = _vector(init.get("position_error", [0.0] * (nv - m)), "initial.position_error",
                    nv - m)
     de_p0 = _vector(init.get("velocity_error", [0.0] * (nv - m)), "initial.velocity_error",
                     nv - m)
-    with _context("initial.q"):
-        q_guess = base.configuration(init.get("q") or {})
-    if traj["position"].get("origin", "absolute") == "start":
+    origin = traj["position"].get("origin", "absolute")
+    if origin == "start":
         with _context("initial.q"):
             psi_guess = coords.evaluate(q_guess, np.zeros(nv), check=False).r[m:]
-            q_start = configuration_on_track(coords, psi_guess, q_guess)
-            psi_start = coords.evaluate(q_start, np.zeros(nv), check=False).r[m:]
+        q_guess = _project_start(coords, psi_guess, q_guess, "initial.q")
+        psi_start = coords.evaluate(q_guess, np.zeros(nv), check=False).r[m:]
         position = position.shifted(psi_start - position(0.0)[0])
-        q_guess = q_start
-    elif traj["position"].get("origin", "absolute") != "absolute":
+    elif origin != "absolute":
         raise ScenarioError("trajectory.position.origin: must be 'absolute' or 'start', got "
-                            f"{traj['position'].get('origin')!r}")
+                            f"{origin!r}")
     r_pd0, dr_pd0, _ = position(0.0)
+    q0 = _project_start(coords, r_pd0 + e_p0, q_guess, "initial")
     with _context("initial"):
-        q0 = configuration_on_track(coords, r_pd0 + e_p0, q_guess)
         st0 = coords.evaluate(q0, np.zeros(nv))
         v0 = np.linalg.solve(st0.Jq, np.concatenate([np.zeros(m), dr_pd0 + de_p0]))
         coords_hat.evaluate(q0, v0)
     f0 = (_vector(init["force"], "initial.force", m) if "force" in init
           else np.asarray(force(0.0)[0], dtype=float))
 
-    ctrl = data["controller"]
     with _context("controller"):
         gains = Gains.build(m, nv, ctrl["Kf"], ctrl["Kp"], ctrl["Ks"], ctrl["eps1"],
                             ctrl["boundary_layer"])
     configured = _bounds_from(ctrl.get("bounds"))
-    worlds = _world_samples(data, base, frame, psi_specs, max_condition)
+    worlds = _world_samples(data, base, frame, psi, max_condition)
     experiment = Experiment(
         scenario=scenario, robot=robot, robot_hat=robot_hat, coordinates=coords,
         coordinates_hat=coords_hat, plant=plant, controller=None,  # type: ignore[arg-type]

@@ -36,10 +36,13 @@ class _Open:
 
 
 class _TableList:
-    """Marks a list of tables checked by their own builder (surfaces, coordinates)."""
+    """Marks a list of tables checked by their own builder (surfaces, coordinates).
 
-    def __init__(self, what: str):
-        self.what = what
+    ``words`` are strings accepted instead of the list (``coordinates = "default"``).
+    """
+
+    def __init__(self, what: str, words: tuple[str, ...] = ()):
+        self.what, self.words = what, words
 
 
 class _Table:
@@ -91,7 +94,10 @@ SCHEMA: dict[str, Any] = {
     "controller": {
         "kind": STRING,
         **_MODEL_KEYS,
-        "coordinates": _TableList("coordinate"),
+        "coordinates": _TableList("coordinate", words=("default",)),
+        "redundant_joints": STRINGS,
+        "coordinate_scaling": STRING,
+        "tangent": NUMBERS,
         "force": _Table("force selection"),
         "Kf": NUMBER_OR_NUMBERS,
         "Kp": NUMBER_OR_NUMBERS,
@@ -118,6 +124,7 @@ SCHEMA: dict[str, Any] = {
         "time_samples": INTEGER,
         "max_world_samples": INTEGER,
         "max_condition": NUMBER,
+        "warn_condition": NUMBER,
     },
 }
 
@@ -135,17 +142,17 @@ DEFAULTS: dict[str, Any] = {
     "controller": {
         "kind": "vsc", "link_masses": {}, "link_mass_scale": {}, "payload": 0.0,
         "payload_frame": "", "force": {"kind": "normal"}, "eps1": 1.0,
-        "boundary_layer": 0.1,
+        "boundary_layer": 0.1, "coordinates": "default", "coordinate_scaling": "inertia",
     },
     "trajectory": {},
     "initial": {"q": {}},
     "uncertainty": {},
-    "analysis": {"time_samples": 41, "max_world_samples": 256, "max_condition": 1e8},
+    "analysis": {"time_samples": 41, "max_world_samples": 256, "max_condition": 1e8,
+                 "warn_condition": 1e3},
 }
 
-REQUIRED = ("robot.model", "plant.surfaces", "controller.surfaces", "controller.coordinates",
-            "controller.Kf", "controller.Kp", "controller.Ks", "trajectory.position",
-            "trajectory.force")
+REQUIRED = ("robot.model", "plant.surfaces", "controller.surfaces", "controller.Kf",
+            "controller.Kp", "controller.Ks", "trajectory.position", "trajectory.force")
 
 
 def builtin_dir() -> Path:
@@ -221,9 +228,14 @@ def _validate(data: Mapping, schema: Mapping, path: str = "") -> None:
             for sub, item in value.items():
                 _check_leaf(f"{full}.{sub}", kind.value_type, item)
         elif isinstance(kind, _TableList):
-            if not isinstance(value, list) or not all(isinstance(x, Mapping) for x in value):
-                raise ScenarioError(f"{full}: expected a list of {kind.what} tables, got "
-                                    f"{value!r}")
+            if isinstance(value, str) and kind.words:
+                if value not in kind.words:
+                    raise ScenarioError(f"{full}: expected a list of {kind.what} tables or one "
+                                        f"of {list(kind.words)}, got {value!r}")
+            elif not isinstance(value, list) or not all(isinstance(x, Mapping) for x in value):
+                words = f" or one of {list(kind.words)}" if kind.words else ""
+                raise ScenarioError(f"{full}: expected a list of {kind.what} tables{words}, "
+                                    f"got {value!r}")
         elif isinstance(kind, _Table):
             if not isinstance(value, Mapping):
                 raise ScenarioError(f"{full}: expected a {kind.what} table, got {value!r}")
@@ -460,6 +472,7 @@ def _check_ranges(data: Mapping) -> None:
         for key, value in bounds.items():
             positive(f"controller.bounds.{key}", value, strict=False)
     analysis = data["analysis"]
+    positive("analysis.warn_condition", analysis["warn_condition"])
     if analysis["time_samples"] < 2:
         raise ScenarioError(f"analysis.time_samples must be at least 2, got "
                             f"{analysis['time_samples']}")

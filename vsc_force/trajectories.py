@@ -5,13 +5,16 @@ derivative, second derivative) at time t [s]. Kinds (scenario ``kind`` key):
 
 - ``cosine``: offset + amplitude cos(ω t + phase) (the paper's r_pd and f_d);
 - ``constant``: a fixed value;
-- ``circle``: two components tracing a circle of a given centre, radius and period;
+- ``circle``: two components tracing a circle of a given centre, radius and period,
+  optionally spun up from rest over ``ramp`` seconds;
 - ``minimum_jerk``: point to point, 10 τ³ - 15 τ⁴ + 6 τ⁵ with τ = (t - start)/duration;
 - ``csv``: a table (time column plus one column per component) interpolated with a cubic
   spline (``scipy.interpolate.CubicSpline``).
 
 A trajectory may be given relative to the start (``origin = "start"``): its value at t = 0
-is then subtracted and the starting Ψ(q0) added by the scenario layer.
+is then subtracted and the starting Ψ(q0) added by the scenario layer. In a scenario, a
+number given for a vector key of ``constant``, ``circle`` or ``minimum_jerk`` (``value``,
+``center``, ``start``, ``goal``) is repeated on every component.
 """
 
 from __future__ import annotations
@@ -38,6 +41,13 @@ def _vec(value, name: str, dim: int | None = None) -> np.ndarray:
     if dim is not None and arr.size != dim:
         raise InvalidInput(f"{name} must have length {dim}, got {arr.size}")
     return arr
+
+
+def _vec_or_number(value, name: str, dim: int | None) -> np.ndarray:
+    """A vector; a bare number is repeated ``dim`` times (a list is taken as given)."""
+    if dim is not None and np.ndim(value) == 0:
+        return _vec(value, name, dim)
+    return _vec(value, name)
 
 
 class Trajectory(ABC):
@@ -93,10 +103,10 @@ class Cosine(Trajectory):
 
 
 class Constant(Trajectory):
-    """A constant value."""
+    """A constant value (a number is repeated on every one of ``dim`` components)."""
 
-    def __init__(self, value):
-        self.c = _vec(value, "constant value")
+    def __init__(self, value, dim: int | None = None):
+        self.c = _vec_or_number(value, "constant value", dim)
         self.dim = self.c.size
         self._zero = np.zeros(self.dim)
 
@@ -106,41 +116,64 @@ class Constant(Trajectory):
 
 
 class Circle(Trajectory):
-    """A circle in two components: centre + radius [cos(2π t/T + θ0), sin(2π t/T + θ0)].
+    """A circle in two components: centre + radius [cos θ(t), sin θ(t)].
 
+    θ(t) = θ0 + 2π t/T. With a ``ramp`` T_r > 0 the motion starts from rest: the angular
+    speed rises as θ̇ = ω h(t/T_r), h(τ) = 10τ³ - 15τ⁴ + 6τ⁵ (ω = 2π/T), so that
+    θ = θ0 + ω T_r (2.5τ⁴ - 3τ⁵ + τ⁶) for t < T_r and θ = θ0 + ω (t - T_r/2) after.
     Components other than ``axes`` stay at ``centre``.
 
     Args:
-        center: Centre (dim) [m].
+        center: Centre (dim) [m]; a number is repeated on every component.
         radius: Radius [m].
         period: Period T [s] (> 0).
         axes: The two components that move (default the first two).
         phase: Start angle θ0 [rad].
+        ramp: Spin-up time T_r [s] (≥ 0; 0 starts at full speed).
+        dim: Dimension, used to repeat a scalar centre.
     """
 
-    def __init__(self, center, radius, period, axes=(0, 1), phase=0.0):
-        self.center = _vec(center, "circle center")
+    def __init__(self, center, radius, period, axes=(0, 1), phase=0.0, ramp=0.0,
+                 dim: int | None = None):
+        self.center = _vec_or_number(center, "circle center", dim)
         self.dim = self.center.size
         if self.dim < 2:
             raise InvalidInput("circle needs at least 2 components")
         if not float(period) > 0:
             raise InvalidInput(f"circle period must be positive [s], got {period}")
+        if not float(ramp) >= 0:
+            raise InvalidInput(f"circle ramp must be >= 0 [s], got {ramp}")
         self.radius, self.period, self.phase = float(radius), float(period), float(phase)
+        self.ramp = float(ramp)
         self.axes = tuple(int(a) for a in axes)
         if len(self.axes) != 2 or not all(0 <= a < self.dim for a in self.axes):
             raise InvalidInput(f"circle axes must be two indices below {self.dim}, got {axes}")
 
+    def angle(self, t: float) -> tuple[float, float, float]:
+        """(θ, θ̇, θ̈) at time t [rad, rad/s, rad/s²]."""
+        w, Tr = 2 * np.pi / self.period, self.ramp
+        if t <= 0.0 and Tr > 0.0:
+            return self.phase, 0.0, 0.0
+        if t >= Tr:
+            return self.phase + w * (t - 0.5 * Tr), w, 0.0
+        tau = t / Tr
+        th = self.phase + w * Tr * (2.5 * tau**4 - 3 * tau**5 + tau**6)
+        dth = w * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+        ddth = w * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / Tr
+        return th, dth, ddth
+
     def __call__(self, t):
         """Value and derivatives."""
-        w = 2 * np.pi / self.period
-        th = w * t + self.phase
+        th, dth, ddth = self.angle(t)
         x, dx, ddx = self.center.copy(), np.zeros(self.dim), np.zeros(self.dim)
         i, j = self.axes
         R = self.radius
-        x[i] += R * np.cos(th)
-        x[j] += R * np.sin(th)
-        dx[i], dx[j] = -R * w * np.sin(th), R * w * np.cos(th)
-        ddx[i], ddx[j] = -R * w * w * np.cos(th), -R * w * w * np.sin(th)
+        c, s = np.cos(th), np.sin(th)
+        x[i] += R * c
+        x[j] += R * s
+        dx[i], dx[j] = -R * s * dth, R * c * dth
+        ddx[i] = -R * c * dth * dth - R * s * ddth
+        ddx[j] = -R * s * dth * dth + R * c * ddth
         return x, dx, ddx
 
 
@@ -150,8 +183,10 @@ class MinimumJerk(Trajectory):
     x = start + (goal - start)(10 τ³ - 15 τ⁴ + 6 τ⁵), τ = clip((t - t0)/duration, 0, 1).
     """
 
-    def __init__(self, start, goal, duration, t0=0.0):
-        self.start = _vec(start, "minimum_jerk start")
+    def __init__(self, start, goal, duration, t0=0.0, dim: int | None = None):
+        if dim is None and np.ndim(start) == 0:
+            dim = int(np.size(goal))
+        self.start = _vec_or_number(start, "minimum_jerk start", dim)
         self.dim = self.start.size
         self.goal = _vec(goal, "minimum_jerk goal", self.dim)
         if not float(duration) > 0:
@@ -233,13 +268,14 @@ TRAJECTORY_KINDS = {
     "cosine": (Cosine, ("offset", "amplitude", "omega", "phase"),
                ("offset", "amplitude", "omega")),
     "constant": (Constant, ("value",), ("value",)),
-    "circle": (Circle, ("center", "radius", "period", "axes", "phase"),
+    "circle": (Circle, ("center", "radius", "period", "axes", "phase", "ramp"),
                ("center", "radius", "period")),
     "minimum_jerk": (MinimumJerk, ("start", "goal", "duration", "t0"),
                      ("start", "goal", "duration")),
     "csv": (Table, ("path", "columns"), ("path",)),
 }
 _COMMON_KEYS = ("kind", "origin")
+_BROADCAST = ("constant", "circle", "minimum_jerk")
 
 
 def trajectory_from_spec(spec: Mapping, dim: int, name: str = "trajectory",
@@ -276,6 +312,8 @@ def trajectory_from_spec(spec: Mapping, dim: int, name: str = "trajectory",
             path = base_dir / path
         traj = Table(path, dim=dim, columns=args.get("columns"))
     else:
+        if kind in _BROADCAST:
+            args["dim"] = dim  # a number given for a vector is repeated on every component
         try:
             traj = cls(**args)
         except InvalidInput as err:
