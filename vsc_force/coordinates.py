@@ -427,13 +427,13 @@ def _tangents(units: np.ndarray, hint: np.ndarray | None) -> list[np.ndarray]:
             t1 = np.array([1.0, 0.0, 0.0]) - nu[0] * nu
             if np.linalg.norm(t1) < _TANGENT_MIN_SINE:
                 t1 = np.array([0.0, 1.0, 0.0]) - nu[1] * nu
-        t1 = t1 / np.linalg.norm(t1)
-        return [t1, np.cross(nu, t1)]
+        t1 = t1 / np.linalg.norm(t1) + 0.0  # + 0.0 turns -0.0 into 0.0 (labels, specs)
+        return [t1, np.cross(nu, t1) + 0.0]
     if m == 2:
         t1 = np.cross(units[0], units[1])
         t1 = t1 / np.linalg.norm(t1)
         sign = (t1 @ hint) if hint is not None else t1[int(np.argmax(np.abs(t1)))]
-        return [t1 if sign >= 0 else -t1]
+        return [(t1 if sign >= 0 else -t1) + 0.0]
     return []
 
 

@@ -490,7 +490,7 @@ def _plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
 
 
 def _world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate],
-                   max_condition: float) -> list[WorldSample]:
+                   max_condition: float, p0: np.ndarray) -> list[WorldSample]:
     params = _uncertain_parameters(data)
     nv = base.nv
     assignments: list[dict[str, float]] = [{}]
@@ -510,6 +510,7 @@ def _world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate]
         label = ", ".join(f"{k}={v:g}" for k, v in assignment.items()) or "nominal"
         robot = _model_variant(base, plant, frame, "plant")
         surfaces = _surfaces(plant["surfaces"], "plant.surfaces")
+        _check_independent(surfaces, p0, f"uncertainty (world sample {label})")
         with _context("uncertainty"):
             coords = ConstraintCoordinates(robot, frame, surfaces, psi, max_condition)
         with _context("plant.disturbance"):
@@ -607,7 +608,8 @@ def build_experiment(scenario: Scenario) -> Experiment:
         gains = Gains.build(m, nv, ctrl["Kf"], ctrl["Kp"], ctrl["Ks"], ctrl["eps1"],
                             ctrl["boundary_layer"])
     configured = _bounds_from(ctrl.get("bounds"))
-    worlds = _world_samples(data, base, frame, psi, max_condition)
+    worlds = _world_samples(data, base, frame, psi, max_condition,
+                            robot.frame_position(q0, frame))
     experiment = Experiment(
         scenario=scenario, robot=robot, robot_hat=robot_hat, coordinates=coords,
         coordinates_hat=coords_hat, plant=plant, controller=None,  # type: ignore[arg-type]
