@@ -25,6 +25,7 @@ import umsgpack
 from vsc_force.contact_motion import ContactMotion
 from vsc_force.exceptions import InvalidInput, UnknownFrame, VscForceError
 from vsc_force.headless import CHROMIUM, HeadlessChromium
+from vsc_force.html_export import page_html
 from vsc_force.meshcat_server import LocalMeshcatServer
 from vsc_force.robot import Robot
 from vsc_force.robot_display import MissingMeshWarning, display_geometry
@@ -209,7 +210,7 @@ def test_animation_puts_the_tool_and_links_where_pinocchio_says(name, request):
     times, positions = track(clips[f"{ROOT}/contact_frame"], ".position")
     _, quaternions = track(clips[f"{ROOT}/contact_frame"], ".quaternion")
     duration = run.t[-1] - run.t[0]
-    assert len(times) == int(round(duration * 30)) + 1
+    assert len(times) == round(duration * 30) + 1
     np.testing.assert_allclose(times[[0, -1]], [0.0, duration], atol=1e-12)
     # every animated node shares the same key times (one duration for all clips)
     for clip in clips.values():
@@ -398,6 +399,11 @@ def test_html_opens_without_errors_offline_and_draws_the_robot(name, request, br
                          evaluate={"meshes": MESH_COUNT_JS})
     assert empty.errors == [] and empty.values["meshes"] == [0, 0]
     assert changed_fraction(page.screenshot, empty.screenshot) > 0.01
+    blank = tmp_path / "blank.html"  # meshcat's empty viewer, nothing sent to it
+    blank.write_text(page_html([]), encoding="utf-8")
+    viewer_only = browser.open(blank)
+    assert viewer_only.errors == []
+    assert changed_fraction(page.screenshot, viewer_only.screenshot) > 0.01
 
 
 @needs_chromium
@@ -408,7 +414,8 @@ def test_live_playback_in_a_browser(ums2_run, browser):
     with LocalMeshcatServer() as server:
         vis = meshcat.Visualizer(zmq_url=server.zmq_url)
         player = threading.Thread(target=play, args=(run.robot, run.frame, run.t, run.q),
-                                  kwargs={"viewer": vis, "speed": 4.0, **run.arrays()})
+                                  kwargs={"viewer": vis, "speed": 4.0, **run.arrays()},
+                                  daemon=True)
         player.start()  # waits for the browser, then plays for 1 s
         try:
             page = browser.open(server.web_url, ready="viewer.connection.readyState === 1",
@@ -420,7 +427,8 @@ def test_live_playback_in_a_browser(ums2_run, browser):
         clock = browser.evaluate(
             "viewer.scene_tree.find(['Cameras', 'default', 'rotated', '<object>', "
             "'vsc_clock', '<object>']).object.material.map !== null")
-    assert page.errors == []
+    # Chromium asks the server for /favicon.ico on its own; the server has none (404)
+    assert [e for e in page.errors if "favicon.ico" not in e] == []
     local = ("http://127.0.0.1:", "ws://127.0.0.1:", "data:")
     assert page.requests and all(u.startswith(local) for u in page.requests), page.requests
     assert meshes[0] == len(run.robot.visual_model.geometryObjects) and meshes[1] > 0

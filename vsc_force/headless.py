@@ -21,6 +21,7 @@ that is removed on close.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import shutil
@@ -150,10 +151,8 @@ class _WebSocket:
                     return message.decode()
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(OSError):
             self._send_frame(0x8, b"")
-        except OSError:
-            pass
         self.sock.close()
 
 
@@ -311,10 +310,8 @@ class HeadlessChromium:
                 os.killpg(self.process.pid, signal.SIGTERM)
                 self.process.wait(timeout=10)
             except (ProcessLookupError, subprocess.TimeoutExpired):
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(self.process.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 self.process.wait()
         shutil.rmtree(self.profile, ignore_errors=True)
 
@@ -340,9 +337,11 @@ def _classify(event: dict, report: PageReport) -> None:
             report.warnings.append(f"console.warn: {args}")
     elif method == "Log.entryAdded":
         entry = params.get("entry", {})
+        where = f" [{entry['url']}]" if entry.get("url") else ""
+        text = f"log ({entry.get('source')}): {entry.get('text')}{where}"
         if entry.get("level") == "error":
-            report.errors.append(f"log ({entry.get('source')}): {entry.get('text')}")
+            report.errors.append(text)
         elif entry.get("level") == "warning":
-            report.warnings.append(f"log ({entry.get('source')}): {entry.get('text')}")
+            report.warnings.append(text)
     elif method == "Network.requestWillBeSent":
         report.requests.append(params.get("request", {}).get("url", ""))

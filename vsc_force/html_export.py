@@ -42,7 +42,8 @@ class PageOverlay:
 
     Attributes:
         title: Page title and heading ("" for none).
-        legend: (CSS colour, text) lines, e.g. ``("#d62728", "measured force, 1 cm/N")``.
+        legend: (CSS colour or gradient, text) lines, e.g.
+            ``("#d62728", "measured force, 1 cm/N")``.
         time_offset: Simulated time of the animation's first frame [s]; the clock shows
             ``time_offset + animation time``.
         speed: Initial playback rate (the meshcat mixer's ``timeScale``) [-].

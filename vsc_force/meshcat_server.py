@@ -4,7 +4,8 @@ meshcat-python's server binds its ZeroMQ socket to ``tcp://127.0.0.1`` but calls
 tornado's ``Application.listen(port)`` without an address, so its web and websocket
 server accepts connections on every network interface. :class:`LocalMeshcatServer`
 runs the same server (``meshcat.servers.zmqserver.ZMQWebSocketBridge``) in a child
-process, with the web server bound to :data:`HOST` too.
+process, with the web server bound to :data:`HOST` too, and with its answer to
+``Visualizer.wait()`` fixed (meshcat's leaves the server deaf to the next command).
 
 Run by hand with ``python -m vsc_force.meshcat_server``; it prints ``zmq_url=...`` and
 ``web_url=...`` like ``meshcat-server``.
@@ -12,6 +13,7 @@ Run by hand with ``python -m vsc_force.meshcat_server``; it prints ``zmq_url=...
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import subprocess
 import sys
@@ -99,13 +101,20 @@ def main() -> None:
             app.listen = functools.partial(app.listen, address=HOST)
             return app
 
+        def wait_for_websockets(self):
+            # meshcat answers "wait" on the raw ZeroMQ socket from a timer callback, which
+            # leaves its ZMQStream deaf to the next request (the client then hangs);
+            # answering through the stream keeps it listening.
+            if self.websocket_pool:
+                self.zmq_stream.send(b"ok")
+            else:
+                self.ioloop.call_later(0.1, self.wait_for_websockets)
+
     bridge = LocalBridge(host=HOST)
     print(f"zmq_url={bridge.zmq_url}")
     print(f"web_url={bridge.web_url}")
-    try:
+    with contextlib.suppress(KeyboardInterrupt):
         bridge.run()
-    except KeyboardInterrupt:
-        pass
 
 
 if __name__ == "__main__":

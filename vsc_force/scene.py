@@ -69,7 +69,7 @@ ARROW_HEAD = 0.03
 
 TRACE_RADIUS = 0.003
 """Radius of the tube drawn along the traced path [m]."""
-TRACE_CHUNKS = 100
+TRACE_CHUNKS = 200
 """At most this many pieces make up the traced path in an animation."""
 LIVE_CHUNK = 30
 """Points per finished piece of the traced path during live playback."""
@@ -130,6 +130,7 @@ class ContactScene:
         self.force_scale = float(force_scale)
         self.viewer = viewer
         self.root = viewer[ROOT]
+        self.root.delete()  # a fresh scene, also when the viewer showed another run
         self.up = _unit(up if up is not None else _default_up(robot), "up")
         configurations = (np.atleast_2d(np.asarray(configurations, dtype=float))
                           if configurations is not None else robot.neutral()[None, :])
@@ -158,9 +159,10 @@ class ContactScene:
         self._draw_surfaces()
         self.root["contact_frame"].set_object(mg.triad(0.06))
         self._arrow_visible: dict[str, bool] = {}
-        for kind, color, opacity in (("measured", MEASURED_FORCE_COLOR, 1.0),
-                                     ("desired", DESIRED_FORCE_COLOR, DESIRED_FORCE_OPACITY)):
-            shaft, head = arrow_objects(color, opacity)
+        for kind, color, opacity, order in (
+                ("measured", MEASURED_FORCE_COLOR, 1.0, 11),
+                ("desired", DESIRED_FORCE_COLOR, DESIRED_FORCE_OPACITY, 10)):
+            shaft, head = arrow_objects(color, opacity, order)
             self.root[f"force/{kind}/shaft"].set_object(shaft)
             self.root[f"force/{kind}/head"].set_object(head)
             self._set_arrow_visible(kind, False)
@@ -171,7 +173,7 @@ class ContactScene:
     # ------------------------------------------------------------------ view
     @property
     def node_names(self) -> list[str]:
-        """meshcat paths (relative to the scene root) of the robot's geometry nodes."""
+        """Paths (relative to the scene root) of the robot's geometry nodes."""
         return list(self._nodes)
 
     @property
@@ -179,16 +181,27 @@ class ContactScene:
         """The geometry drawn for the robot (see :func:`display_geometry`)."""
         return self._geometry
 
-    def legend(self) -> list[tuple[str, str]]:
-        """(CSS colour, text) lines describing what is drawn, for the HTML overlay."""
+    def legend(self, measured: bool = True, desired: bool = True) -> list[tuple[str, str]]:
+        """(CSS colour, text) lines describing what is drawn, for the HTML overlay.
+
+        Args:
+            measured: The run has a measured force (list its arrow).
+            desired: The run has a desired force.
+        """
         cm = 100.0 * self.force_scale
-        items = [(_hex(MEASURED_FORCE_COLOR), f"measured contact force ({cm:g} cm per N)"),
-                 (_hex(DESIRED_FORCE_COLOR), f"desired contact force ({cm:g} cm per N)"),
-                 (_hex(TRACE_COLOR), "path traced by the contact point")]
+        items = []
+        if measured:
+            items.append((_hex(MEASURED_FORCE_COLOR),
+                          f"measured contact force ({cm:g} cm per N)"))
+        if desired:
+            items.append((_hex(DESIRED_FORCE_COLOR), f"desired contact force ({cm:g} cm per N)"))
+        items.append((_hex(TRACE_COLOR), "path traced by the contact point"))
         if self.true_surfaces:
             items.append((_hex(TRUE_SURFACE_COLOR), "true surface (solid)"))
         if self.estimated_surfaces:
             items.append((_hex(ESTIMATED_SURFACE_COLOR), "estimated surface (translucent)"))
+        items.append(("linear-gradient(90deg, #f00 33%, #0c0 33% 66%, #00f 66%)",
+                      "axes x, y, z: contact frame (6 cm), world origin (15 cm)"))
         return items
 
     def _setup_view(self, configurations: np.ndarray, view_from) -> None:
@@ -323,13 +336,13 @@ class ContactScene:
         gdata = self._viz.visual_data
         t0 = motion.t[0]
         keys = (motion.t[indices] - t0) * fps
-        for key, i in zip(keys, indices):
+        for key, i in zip(keys, indices, strict=True):
             q = motion.q[i]
             pin.forwardKinematics(model, data, q)
             pin.updateGeometryPlacements(model, data, self._geometry, gdata)
             pin.updateFramePlacement(model, data, self.frame_id)
             frame = anim.at_frame(self.root, float(key))
-            for node, placement in zip(self._nodes, gdata.oMg):
+            for node, placement in zip(self._nodes, gdata.oMg, strict=True):
                 frame[node].set_transform(placement.homogeneous)
             frame["contact_frame"].set_transform(data.oMf[self.frame_id].homogeneous)
             p = motion.contact_points[i]
@@ -339,7 +352,7 @@ class ContactScene:
                     p, self.force_scale * values[i], radius=ARROW_RADIUS[kind],
                     head_length=ARROW_HEAD)
                 frame[f"force/{kind}"].set_property("visible", "boolean", poses is not None)
-                for part, pose in zip(("shaft", "head"), poses or (None, None)):
+                for part, pose in zip(("shaft", "head"), poses or (None, None), strict=True):
                     node = frame[f"force/{kind}/{part}"]
                     if pose is None:  # keep the last pose; the group is hidden
                         continue

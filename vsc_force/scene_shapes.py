@@ -165,20 +165,31 @@ def _translation(p) -> np.ndarray:
 
 # ---------------------------------------------------------------------- arrows
 class OverlayMesh(mg.Mesh):
-    """A mesh drawn after, and on top of, the rest of the scene (``renderOrder`` 10)."""
+    """A mesh drawn after, and on top of, the rest of the scene.
+
+    Args:
+        geometry: Its geometry.
+        material: Its material (give it ``depthTest=False``).
+        order: three.js ``renderOrder``; higher is drawn later, over lower ones.
+    """
+
+    def __init__(self, geometry, material, order: int = 10):
+        super().__init__(geometry, material)
+        self.order = order
 
     def lower(self):
         """Lowered object with its render order."""
         data = super().lower()
-        data["object"]["renderOrder"] = 10
+        data["object"]["renderOrder"] = self.order
         return data
 
 
-def arrow_objects(color: int, opacity: float = 1.0) -> tuple[mg.Mesh, mg.Mesh]:
+def arrow_objects(color: int, opacity: float = 1.0,
+                  order: int = 10) -> tuple[mg.Mesh, mg.Mesh]:
     """Unit shaft (cylinder of height 1, radius 1) and unit head (cone of height 1).
 
     Arrows are drawn on top of everything (no depth test), so that the robot or a solid
-    surface never hides them.
+    surface never hides them; ``order`` sets which arrow is drawn over which.
     """
     def overlay_material():
         return mg.MeshPhongMaterial(color=color, opacity=opacity, transparent=True,
@@ -186,7 +197,8 @@ def arrow_objects(color: int, opacity: float = 1.0) -> tuple[mg.Mesh, mg.Mesh]:
 
     shaft = mg.Cylinder(1.0, 1.0)
     head = mg.Cylinder(1.0, radiusTop=0.0, radiusBottom=1.0)
-    return OverlayMesh(shaft, overlay_material()), OverlayMesh(head, overlay_material())
+    return (OverlayMesh(shaft, overlay_material(), order),
+            OverlayMesh(head, overlay_material(), order))
 
 
 def arrow_poses(tip: np.ndarray, vector: np.ndarray, *, radius: float,
@@ -220,7 +232,7 @@ def arrow_poses(tip: np.ndarray, vector: np.ndarray, *, radius: float,
 
 # ---------------------------------------------------------------------- path and text
 def tube_object(points: np.ndarray, radius: float, color: int,
-                sides: int = 8) -> mg.Mesh | None:
+                sides: int = 6) -> mg.Mesh | None:
     """A tube of the given radius along a polyline (K x 3) [m], or None if it has no length.
 
     WebGL draws lines one pixel wide whatever their width, so the traced path is a thin

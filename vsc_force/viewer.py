@@ -45,7 +45,7 @@ from .surfaces import Surface
 
 __all__ = ["ContactScene", "play", "render_html"]
 
-PATH_RATE = 4.0
+PATH_RATE = 2.0
 """The traced path keeps PATH_RATE times more samples than the animation has frames."""
 
 _FRAMING_CONFIGURATIONS = 24
@@ -107,7 +107,9 @@ def render_html(robot: Robot, frame: str, t: np.ndarray, q: np.ndarray,
     viewer = meshcat.Visualizer(window=window)
     scene = _scene(viewer, robot, frame, motion, indices, true_surfaces, estimated_surfaces,
                    force_scale, up, view_from, clock=False)
-    window.overlay = dataclasses.replace(window.overlay, legend=scene.legend())
+    legend = scene.legend(measured=motion.force is not None,
+                          desired=motion.desired_force is not None)
+    window.overlay = dataclasses.replace(window.overlay, legend=legend)
     _draw_sample(scene, motion, int(indices[0]), trace=False)
     if len(indices) > 1:
         animation = scene.animation(motion, indices, fps,
@@ -140,13 +142,24 @@ def play(robot: Robot, frame: str, t: np.ndarray, q: np.ndarray, *,
     stops playback and returns.
 
     Args:
-        robot, frame, t, q, true_surfaces, estimated_surfaces, contact_points, force,
-            desired_force, force_scale, up, view_from: As for :func:`render_html`.
+        robot: The robot.
+        frame: Contact frame name.
+        t: Sample times (N) [s], non-decreasing.
+        q: Configurations (N x nq).
+        true_surfaces: Surfaces touched, drawn solid.
+        estimated_surfaces: The controller's estimates, drawn translucent.
+        contact_points: Contact point (N x 3) [m]; default the contact frame's origin.
+        force: Measured contact force on the environment (N x 3) [N]; non-finite rows
+            draw no arrow.
+        desired_force: Desired contact force (N x 3) [N].
         fps: Frames sent per second of wall time [1/s].
         title: Printed with the URL.
+        force_scale: Arrow length per newton [m/N].
         speed: Playback rate [-]: 2 plays twice as fast as the simulation ran.
         open_browser: Open the viewer page in the default browser.
         loop: Repeat until Ctrl-C.
+        up: World direction shown upwards; default against the robot's gravity.
+        view_from: World direction from the scene towards the camera.
         viewer: Use this meshcat visualizer (its server is the caller's) instead of
             starting one.
         wait_for_browser: Wait until a browser shows the page before playing.

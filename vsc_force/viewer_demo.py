@@ -5,9 +5,9 @@
 - :func:`panda_circle`: the Panda's ``panda_hand_tcp`` drawing a 5 cm circle on a table,
   pressing 10 N down, with an estimated table tilted by 3 degrees.
 
-Run ``python -m vsc_force.viewer_demo OUT_DIR`` to write both as HTML, print their
-sizes, and (with ``--png``, where ``/usr/bin/chromium`` exists) take the screenshots
-used in ``docs/viewing.md``.
+Run ``python -m vsc_force.viewer_demo OUT_DIR [--png DIR]`` to write both as HTML in
+OUT_DIR, print their sizes, and (with ``--png``, where ``/usr/bin/chromium`` exists)
+take the mid-run screenshots used in ``docs/viewing.md``.
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def ums2_sliding(duration: float = 4.0, rate: float = 1000.0) -> DemoRun:
         rate: Samples per second [1/s].
     """
     robot = Robot.load("ums2", gravity=[0.0, -9.8, 0.0])
-    t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
+    t = np.linspace(0.0, duration, round(duration * rate) + 1)
     s = t / duration
     y = -0.3 + 0.6 * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
     q = np.column_stack([y, 0.3 * y])
@@ -114,7 +114,7 @@ def panda_circle(duration: float = 4.0, rate: float = 250.0, radius: float = 0.0
     q = robot.configuration(PANDA_READY)
     start = robot.frame_placement(q, frame)
     center = start.translation - np.array([radius, 0.0, 0.0])
-    t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
+    t = np.linspace(0.0, duration, round(duration * rate) + 1)
     w = 2 * np.pi / duration
     targets = center + radius * np.column_stack([np.cos(w * t), np.sin(w * t), 0 * t])
     qs = np.empty((t.size, robot.nq))
@@ -150,8 +150,8 @@ def main(argv: list[str] | None = None) -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path, help="output folder")
-    parser.add_argument("--png", action="store_true",
-                        help="also write viewer_<robot>.png screenshots (needs chromium)")
+    parser.add_argument("--png", type=Path, metavar="DIR",
+                        help="also write viewer_<robot>.png screenshots there (needs chromium)")
     parser.add_argument("--duration", type=float, default=4.0, help="run length [s]")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -165,11 +165,13 @@ def main(argv: list[str] | None = None) -> None:
         if args.png:
             from .headless import HeadlessChromium
 
+            args.png.mkdir(parents=True, exist_ok=True)
+            png = args.png / f"viewer_{name}.png"
             with HeadlessChromium() as browser:
                 page = browser.open(html, seek=0.5 * float(run.t[-1] - run.t[0]))
-            (args.out / f"viewer_{name}.png").write_bytes(page.screenshot)
-            print(f"  screenshot {args.out / f'viewer_{name}.png'}; JS errors: "
-                  f"{page.errors or 'none'}")
+            png.write_bytes(page.screenshot)
+            print(f"  screenshot {png} at mid-run; JS errors: {page.errors or 'none'}; "
+                  f"external requests: {page.external_requests() or 'none'}")
 
 
 if __name__ == "__main__":
