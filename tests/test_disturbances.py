@@ -121,7 +121,7 @@ def test_wrong_amplitude_length_states_nv():
 
 
 def test_spec_key_errors():
-    with pytest.raises(ScenarioError, match="unknown key 'freq'.*'frequency'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'freq'.*'frequency'"):
         disturbance_from_spec({"kind": "sine", "amplitude": [1.0], "freq": 1.0}, nv=1)
     with pytest.raises(ScenarioError, match="missing key 'frequency'"):
         disturbance_from_spec({"kind": "sine", "amplitude": [1.0]}, nv=1)

@@ -69,7 +69,7 @@ def wall(alpha=0.3):
 def run(plant, q, v, tau_of_t, duration, dt=SAMPLE, substeps=4, t0=0.0, each=None):
     """Advance sample by sample; ``each(t, q, v)`` is called after every sample."""
     t = t0
-    for _ in range(int(round(duration / dt))):
+    for _ in range(round(duration / dt)):
         q, v = plant.advance(t, q, v, tau_of_t(t), dt, substeps)
         t += dt
         if each is not None:
@@ -279,7 +279,7 @@ def start_on(robot, frame, kind, rng, scale=0.3):
     return q0, surface
 
 
-@pytest.mark.parametrize("case", ["ums2-plane", "panda-plane", "ur5-sphere"])
+@pytest.mark.parametrize("case", ["ums2-plane", "panda-plane", "ur5-sphere", "kinova-sphere"])
 def test_energy_is_conserved_without_friction(ums2, robots, case):
     name, kind = case.split("-")
     rng = np.random.default_rng(21)
@@ -397,7 +397,7 @@ def test_lift_off_at_the_zero_crossing_then_free_motion_then_touch_down(ums2):
         x = (xe + xde * s + s * s + 4 / math.pi**2
              * (math.sin(math.pi * t) - math.sin(math.pi * lift.time)
                 - math.pi * math.cos(math.pi * lift.time) * s))
-        qk, vk = states[k]
+        qk, _ = states[k]
         assert abs(qk[1] - x) < 1e-9
         assert abs(qk[0] - (ye + yde * s)) < 1e-12
         assert qk[1] - alpha * qk[0] < 0  # off the wall
@@ -525,7 +525,7 @@ def test_project_keeps_requested_psi(robots):
     rng = np.random.default_rng(2)
     q0 = random_q(robot, rng, 0.3)
     p0 = robot.frame_position(q0, frame)
-    sphere = Sphere(p0 + [0.0, 0.0, -0.35], 0.3)  # 5 cm below the tool
+    sphere = Sphere(p0 + np.array([0.0, 0.0, -0.35]), 0.3)  # 5 cm below the tool
     plant = Plant(robot, frame, [sphere])
     psi = [PositionCoordinate([1, 0, 0]), PositionCoordinate([0, 1, 0])]
     psi += [JointCoordinate(f"panda_joint{i}") for i in (1, 3, 5, 7)]
@@ -647,4 +647,4 @@ def test_bad_input_raises_library_errors(ums2):
 
 
 def test_default_step_is_the_paper_sample_in_four():
-    assert DEFAULT_STEP == pytest.approx(0.00125 / 4)
+    assert abs(DEFAULT_STEP - 0.00125 / 4) < 1e-18

@@ -541,7 +541,7 @@ class Plant:
                         raise self._diverged(
                             f"constraint {i} has |φ| = {abs(phi[i]):.3g} > max_residual = "
                             f"{self.max_residual:g}", t + dt, q, v, dt, substeps)
-        return q.copy(), v.copy()
+        return q, v  # fresh arrays: every substep builds new ones
 
     def _diverged(self, what: str, t: float, q, v, dt, substeps) -> SimulationDiverged:
         return SimulationDiverged(
