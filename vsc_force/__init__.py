@@ -23,6 +23,7 @@ from .disturbances import (
     SineDisturbance,
     disturbance_from_spec,
 )
+from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from .exceptions import (
     AssumptionViolated,
     InvalidCoordinates,
@@ -40,7 +41,7 @@ from .exceptions import (
 )
 from .experiment import CheckReport, Experiment, build_experiment
 from .forces import ForceSelection, interaction_matrix, sliding_direction
-from .plant import ContactDynamics, Plant
+from .plant import DEFAULT_STEP, ContactDynamics, Plant
 from .results import SimulationResult
 from .robot import Robot, RobotTerms
 from .scenario import Scenario
@@ -61,6 +62,9 @@ from .view import view
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_STEP",
+    "LIFT_OFF",
+    "TOUCH_DOWN",
     "AssumptionViolated",
     "BoundsReport",
     "CallableDisturbance",
@@ -71,6 +75,7 @@ __all__ = [
     "ConstraintCoordinates",
     "ContactCertificate",
     "ContactDynamics",
+    "ContactEvent",
     "CoordinateState",
     "Cosine",
     "Cylinder",
