@@ -343,3 +343,15 @@ def test_rpy_reference_avoids_wrapping(panda):
     coords = ConstraintCoordinates(panda, "panda_hand_tcp", table,
                                    default_coordinates(panda, "panda_hand_tcp", table, q))
     assert np.allclose(coords.value(q)[3:6], 0.0, atol=1e-12)
+
+
+def test_robot_from_a_urdf_path(capsys):
+    from pathlib import Path
+
+    from example_robot_data.robots_loader import getModelPath
+
+    urdf = Path(getModelPath("ur_description/urdf/ur5_robot.urdf")) / (
+        "ur_description/urdf/ur5_robot.urdf")
+    assert urdf.is_file()
+    assert main(["check", "ur5_sphere", "--set", f'robot.model="{urdf}"']) == 0
+    assert "Eq. (20)" in capsys.readouterr().out
