@@ -24,9 +24,17 @@ and ε at its lower bound (Eq. 25, with δ_F for δ_ḟ per the errata):
 
 Fast path: the r-space matrices of Eq. (10) are never formed. With a = Ĵ_q⁻¹ ṙ_eq and
 b = Ĵ_q⁻¹ (r̈_eq - dĴ_q/dt a), Ĵ_qᵀ T1 = M̂ b + Ĉ a + ĝ + Jᵀ D̂ᵀ (T D̂ᵀ)⁻¹ f - Ĵ_qᵀ K_s s,
-and T1 = Ĵ_q⁻ᵀ (Ĵ_qᵀ T1), all from one LU factorization of Ĵ_q.
+and T1 = Ĵ_q⁻ᵀ (Ĵ_qᵀ T1), all from one LU factorization of Ĵ_q. Two implementations:
+
+- compiled (:mod:`vsc_force.fast`, with numba, the extra ``fast``): three Pinocchio calls
+  on the controller's own ``pin.Data`` and one kernel on preallocated buffers, used when
+  numba is importable, ``VSC_FORCE_NO_JIT`` is not set and the controller's surfaces,
+  Ψ and trajectories are supported (``controller.path`` says which path runs and
+  ``controller.jit_reason`` why not the compiled one);
+- numpy: :meth:`ConstraintCoordinates.evaluate` and a few numpy calls (always available).
+
 :func:`reference_torque` evaluates Eqs. 21-25 literally with the matrices of
-:mod:`vsc_force.transformed`; the tests hold the two together to 1e-10.
+:mod:`vsc_force.transformed`; the tests hold both paths to it within 1e-10.
 """
 
 from __future__ import annotations
@@ -126,6 +134,9 @@ class ControllerLog:
 class VscController:
     """Discrete-time VSC controller: called once per sample, torque held (ZOH).
 
+    The models, gains, bounds and trajectories are fixed at construction (read-only
+    attributes): build a new controller to change them.
+
     Args:
         coordinates: Constraint coordinates on the controller's *estimated* robot model and
             *estimated* surfaces Φ̂ (this is Ĵ_q).
@@ -136,11 +147,18 @@ class VscController:
         force_trajectory: f_d(t) (dimension m) [N].
         kind: ``"vsc"`` (Theorem 1), ``"nominal"`` (ε = 0, computed torque) or ``"none"``
             (τ = 0).
+        jit: Use the compiled step: ``None`` (default) when available, ``False`` never,
+            ``True`` always (raise when it is unavailable).
+
+    Raises:
+        InvalidInput: A wrong kind, dimension or gain length, or ``jit=True`` where the
+            compiled step is unavailable (the message says why).
+        AssumptionViolated: γ ≥ 1 (Eq. 20).
     """
 
     def __init__(self, coordinates: ConstraintCoordinates, force_selection: ForceSelection,
                  gains: Gains, bounds: RobustBounds, position_trajectory: Trajectory,
-                 force_trajectory: Trajectory, kind: str = "vsc"):
+                 force_trajectory: Trajectory, kind: str = "vsc", *, jit: bool | None = None):
         if kind not in CONTROLLER_KINDS:
             raise InvalidInput(f"controller kind must be one of {list(CONTROLLER_KINDS)}, "
                                f"got {kind!r}")
@@ -156,23 +174,98 @@ class VscController:
             if arr.size != dim:
                 raise InvalidInput(f"{name} must have length {dim}, got {arr.size}")
         bounds.check()
-        self.coordinates = coordinates
-        self.force_selection = force_selection
-        self.gains = gains
-        self.bounds = bounds
-        self.position_trajectory = position_trajectory
-        self.force_trajectory = force_trajectory
-        self.kind = kind
+        self._coordinates = coordinates
+        self._force_selection = force_selection
+        self._gains = gains
+        self._bounds = bounds
+        self._position_trajectory = position_trajectory
+        self._force_trajectory = force_trajectory
+        self._kind = kind
         self.m, self.nv = m, nv
+        self._f_shape = (m,)
+        self._fast = None
+        if jit is False:
+            self.jit_reason = "jit=False"
+        else:
+            from .fast import build_fast_step
+
+            self._fast, self.jit_reason = build_fast_step(self)
+            if jit and self._fast is None:
+                raise InvalidInput(f"the compiled controller step is unavailable: "
+                                   f"{self.jit_reason}")
         self.reset()
 
+    # ------------------------------------------------------------------ configuration
+    @property
+    def coordinates(self) -> ConstraintCoordinates:
+        """Ĵ_q's coordinates: the estimated robot model and surfaces."""
+        return self._coordinates
+
+    @property
+    def force_selection(self) -> ForceSelection:
+        """The force reading's selection T (Eq. 4)."""
+        return self._force_selection
+
+    @property
+    def gains(self) -> Gains:
+        """The gains of Eqs. (21)-(25)."""
+        return self._gains
+
+    @property
+    def bounds(self) -> RobustBounds:
+        """The robust bounds (Eq. 14, 20)."""
+        return self._bounds
+
+    @property
+    def position_trajectory(self) -> Trajectory:
+        """r_pd(t)."""
+        return self._position_trajectory
+
+    @property
+    def force_trajectory(self) -> Trajectory:
+        """f_d(t) [N]."""
+        return self._force_trajectory
+
+    @property
+    def kind(self) -> str:
+        """``"vsc"``, ``"nominal"`` or ``"none"``."""
+        return self._kind
+
+    @property
+    def path(self) -> str:
+        """Which implementation :meth:`step` runs: ``"compiled"`` or ``"numpy"``."""
+        return "numpy" if self._fast is None else "compiled"
+
+    # ------------------------------------------------------------------ state
     def reset(self) -> None:
-        """Clear the force integral ∫e_f and the sample clock."""
-        self.integral = np.zeros(self.m)
+        """Clear the force integral ∫e_f, the sample clock and the log."""
+        self._integral = np.zeros(self.m)
         self._last_t: float | None = None
         self._last_e_f: np.ndarray | None = None
-        self.log: ControllerLog | None = None
+        self._log: ControllerLog | None = None
+        if self._fast is not None:
+            self._fast.reset()
 
+    @property
+    def integral(self) -> np.ndarray:
+        """∫ e_f dt so far (m) [N s], a copy."""
+        if self._fast is not None:
+            return self._fast.integral.copy()
+        return self._integral.copy()
+
+    @property
+    def log(self) -> ControllerLog | None:
+        """What the last :meth:`step` computed (a snapshot), or None before the first."""
+        fast = self._fast
+        if fast is None:
+            return self._log
+        if not fast.has_run:
+            return None
+        r_p, r_pd, e_p, e_f, f_d, s, phi_hat = fast.log_arrays()
+        return ControllerLog(r_p=r_p, r_pd=r_pd, e_p=e_p, e_f=e_f, f_d=f_d, s=s,
+                             eps=fast.eps, phi_hat=phi_hat)
+
+    # ------------------------------------------------------------------ the law
     def _errors(self, t: float, state: CoordinateState, f: np.ndarray):
         m, g = self.m, self.gains
         r_pd, dr_pd, ddr_pd = self.position_trajectory(t)
@@ -184,9 +277,9 @@ class VscController:
         # ∫ e_f dt by the trapezoidal rule over the controller's own samples.
         if self._last_t is not None:
             dt = t - self._last_t
-            self.integral = self.integral + 0.5 * dt * (e_f + self._last_e_f)
+            self._integral = self._integral + 0.5 * dt * (e_f + self._last_e_f)
         self._last_t, self._last_e_f = t, e_f
-        s = np.concatenate([g.Kf * self.integral, de_p + g.Kp * e_p])          # Eq. 21
+        s = np.concatenate([g.Kf * self._integral, de_p + g.Kp * e_p])         # Eq. 21
         rdot_eq = np.concatenate([-s[:m], dr_pd - g.Kp * e_p])                  # Eq. 24
         rddot_eq = np.concatenate([-g.Kf * e_f, ddr_pd - g.Kp * de_p])         # Eq. 24
         return r_p, r_pd, e_p, e_f, f_d, s, rdot_eq, rddot_eq
@@ -207,17 +300,24 @@ class VscController:
             f: Force reading f = T F (m) [N].
 
         Returns:
-            τ (nv), to be held until the next sample.
+            τ (nv), a new array, to be held until the next sample.
+
+        Raises:
+            InvalidInput: The force reading does not have m components.
+            InvalidSurface: The contact point is where an estimated surface is not
+                differentiable (a sphere's centre, a cylinder's axis).
         """
-        f = np.asarray(f, dtype=float).reshape(-1)
-        if f.size != self.m:
-            raise InvalidInput(f"force reading must have m = {self.m} components, got "
-                               f"{f.size}")
+        fast = self._fast
+        if fast is not None:
+            if type(f) is not np.ndarray or f.shape != self._f_shape:
+                f = self._force_reading(f)
+            return fast(t, q, v, f).copy()
+        f = self._force_reading(f)
         state = self.coordinates.evaluate(q, v, check=False)
         r_p, r_pd, e_p, e_f, f_d, s, rdot_eq, rddot_eq = self._errors(t, state, f)
         log = ControllerLog(r_p=r_p, r_pd=r_pd, e_p=e_p, e_f=e_f, f_d=f_d, s=s,
                             phi_hat=state.r[: self.m].copy())
-        self.log = log
+        self._log = log
         if self.kind == "none":
             return np.zeros(self.nv)
         terms = state.terms
@@ -235,6 +335,13 @@ class VscController:
         eps = self.epsilon(rdot_eq, rddot_eq, f, T1)
         log.eps = eps
         return tau1 - eps * (state.Jq.T @ self.switching_unit(s))
+
+    def _force_reading(self, f) -> np.ndarray:
+        f = np.asarray(f, dtype=float).reshape(-1)
+        if f.size != self.m:
+            raise InvalidInput(f"force reading must have m = {self.m} components, got "
+                               f"{f.size}")
+        return f
 
     def epsilon(self, rdot_eq, rddot_eq, f, T1) -> float:
         """ε of Eq. (25) at its lower bound (δ_M multiplies ‖r̈_eq‖, errata)."""
@@ -291,8 +398,9 @@ def build_controller(coordinates: ConstraintCoordinates, force_selection: ForceS
                      position_trajectory: Trajectory, force_trajectory: Trajectory,
                      bounds: RobustBounds, *, Kf: Sequence[float] | float,
                      Kp: Sequence[float] | float, Ks: Sequence[float] | float, eps1: float,
-                     boundary_layer: float, kind: str = "vsc") -> VscController:
+                     boundary_layer: float, kind: str = "vsc",
+                     jit: bool | None = None) -> VscController:
     """Convenience constructor that checks and broadcasts the gains."""
     gains = Gains.build(coordinates.m, coordinates.nv, Kf, Kp, Ks, eps1, boundary_layer)
     return VscController(coordinates, force_selection, gains, bounds, position_trajectory,
-                         force_trajectory, kind)
+                         force_trajectory, kind, jit=jit)
