@@ -70,7 +70,10 @@ def print_check(report, name: str, out=None) -> None:
     out = sys.stdout if out is None else out
     d = report.as_dict()
     conf, comp = d["bounds_configured"], d["bounds_computed"]
-    rows = [f"scenario {name}: robust bounds (Eq. 14, 20)",
+    rows = []
+    if d.get("coordinates"):
+        rows.append(f"scenario {name}: r = [{', '.join(d['coordinates'])}]")
+    rows += [f"scenario {name}: robust bounds (Eq. 14, 20)",
             f"  {'bound':<9}{'configured':>12}{'computed':>12}"]
     for key in comp:
         c = "-" if conf is None else f"{conf[key]:.4g}"
