@@ -91,19 +91,6 @@ _W = types.Array(types.float64, 2, "C")
 _I1 = types.Array(types.int64, 1, "C")
 
 
-# Explicit signatures: the row index k is a compile-time constant at every call, and
-# numba would otherwise compile one specialization per value.
-@numba.njit(types.Array(types.float64, 1, "C")(_W, _I1, types.int64), **_JIT)
-def _row(W, ipar, k):
-    return W[ipar[ipar[H_ROW_I] + k]]
-
-
-@numba.njit(_W(_W, _I1, types.int64, types.int64), **_JIT)
-def _block(W, ipar, k, n):
-    o = ipar[ipar[H_ROW_I] + k]
-    return W[o:o + n]
-
-
 # ---------------------------------------------------------------- linear algebra
 @numba.njit(**_JIT)
 def lu_factor(A, n, piv):
@@ -307,14 +294,15 @@ def trajectory(t, ipar, fpar, rec, x, dx, ddx):
 @numba.njit(**_JIT)
 def _frames(v, J, dJ, rots, trans, ipar, fpar, W):
     """p, J_p, J̇_p of the contact frame and R, J_ang, J̇_ang of every slot (module doc)."""
+    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     ns = ipar[H_NSLOT]
     mask = ipar[H_MASK_I]
     sf = ipar[H_SLOT_F]
-    p = _row(W, ipar, R_P)
-    pdot = _row(W, ipar, R_PDOT)
-    Jl = _block(W, ipar, R_JL, 3)
-    dJl = _block(W, ipar, R_DJL, 3)
+    p = W[ipar[rb + R_P]]
+    pdot = W[ipar[rb + R_PDOT]]
+    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
+    dJl = W[ipar[rb + R_DJL]:ipar[rb + R_DJL] + 3]
     R0 = rots[0]
     for i in range(3):
         acc = trans[i]
@@ -347,9 +335,9 @@ def _frames(v, J, dJ, rots, trans, ipar, fpar, W):
             dJl[0, j] = 0.0
             dJl[1, j] = 0.0
             dJl[2, j] = 0.0
-    Ja = _block(W, ipar, R_JA, 3 * ns)
-    dJa = _block(W, ipar, R_DJA, 3 * ns)
-    Rf = _block(W, ipar, R_RF, 3 * ns)
+    Ja = W[ipar[rb + R_JA]:ipar[rb + R_JA] + 3 * ns]
+    dJa = W[ipar[rb + R_DJA]:ipar[rb + R_DJA] + 3 * ns]
+    Rf = W[ipar[rb + R_RF]:ipar[rb + R_RF] + 3 * ns]
     for s in range(ns):
         ms = mask + s * nv
         for j in range(nv):
@@ -370,17 +358,18 @@ def _frames(v, J, dJ, rots, trans, ipar, fpar, W):
 @numba.njit(**_JIT)
 def _surfaces(ipar, fpar, W):
     """Φ, D, Ḋ at p, ṗ and the first m rows of r, J_q, J̇_q (Eqs. 3, 6, 8)."""
+    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     m = ipar[H_M]
-    p = _row(W, ipar, R_P)
-    pdot = _row(W, ipar, R_PDOT)
-    Jl = _block(W, ipar, R_JL, 3)
-    dJl = _block(W, ipar, R_DJL, 3)
-    D = _block(W, ipar, R_D, m)
-    dD = _block(W, ipar, R_DD, m)
-    r = _row(W, ipar, R_R)
-    Jq = _block(W, ipar, R_JQ, nv)
-    dJq = _block(W, ipar, R_DJQ, nv)
+    p = W[ipar[rb + R_P]]
+    pdot = W[ipar[rb + R_PDOT]]
+    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
+    dJl = W[ipar[rb + R_DJL]:ipar[rb + R_DJL] + 3]
+    D = W[ipar[rb + R_D]:ipar[rb + R_D] + m]
+    dD = W[ipar[rb + R_DD]:ipar[rb + R_DD] + m]
+    r = W[ipar[rb + R_R]]
+    Jq = W[ipar[rb + R_JQ]:ipar[rb + R_JQ] + nv]
+    dJq = W[ipar[rb + R_DJQ]:ipar[rb + R_DJQ] + nv]
     for i in range(m):
         code = ipar[ipar[H_SURF_I] + i]
         o = ipar[H_SURF_F] + i * SURF_STRIDE
@@ -401,7 +390,10 @@ def _surfaces(ipar, fpar, W):
                 ap = ax * pdot[0] + ay * pdot[1] + az * pdot[2]
             rho = math.sqrt(dx * dx + dy * dy + dz * dz)
             if rho < 1e-12:
-                return STATUS_SPHERE_CENTRE if code == SURF_SPHERE else STATUS_CYLINDER_AXIS
+                status = STATUS_CYLINDER_AXIS
+                if code == SURF_SPHERE:
+                    status = STATUS_SPHERE_CENTRE
+                return status
             phi = sign * (radius - rho)
             ux, uy, uz = dx / rho, dy / rho, dz / rho
             D[i, 0], D[i, 1], D[i, 2] = -sign * dx / rho, -sign * dy / rho, -sign * dz / rho
@@ -425,19 +417,20 @@ def _surfaces(ipar, fpar, W):
 @numba.njit(**_JIT)
 def _psi(q, v, ipar, fpar, W):
     """Rows m..nv-1 of r, J_q and J̇_q: the Ψ components (vsc_force.coordinates)."""
+    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     m = ipar[H_M]
-    r = _row(W, ipar, R_R)
-    Jq = _block(W, ipar, R_JQ, nv)
-    dJq = _block(W, ipar, R_DJQ, nv)
-    Jl = _block(W, ipar, R_JL, 3)
-    dJl = _block(W, ipar, R_DJL, 3)
-    p = _row(W, ipar, R_P)
-    Ja = _block(W, ipar, R_JA, 3 * ipar[H_NSLOT])
-    dJa = _block(W, ipar, R_DJA, 3 * ipar[H_NSLOT])
-    Rf = _block(W, ipar, R_RF, 3 * ipar[H_NSLOT])
-    Rr = _block(W, ipar, R_ROT, 3)
-    v3 = _row(W, ipar, R_V3)
+    r = W[ipar[rb + R_R]]
+    Jq = W[ipar[rb + R_JQ]:ipar[rb + R_JQ] + nv]
+    dJq = W[ipar[rb + R_DJQ]:ipar[rb + R_DJQ] + nv]
+    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
+    dJl = W[ipar[rb + R_DJL]:ipar[rb + R_DJL] + 3]
+    p = W[ipar[rb + R_P]]
+    Ja = W[ipar[rb + R_JA]:ipar[rb + R_JA] + 3 * ipar[H_NSLOT]]
+    dJa = W[ipar[rb + R_DJA]:ipar[rb + R_DJA] + 3 * ipar[H_NSLOT]]
+    Rf = W[ipar[rb + R_RF]:ipar[rb + R_RF] + 3 * ipar[H_NSLOT]]
+    Rr = W[ipar[rb + R_ROT]:ipar[rb + R_ROT] + 3]
+    v3 = W[ipar[rb + R_V3]]
     for c in range(nv - m):
         row = m + c
         pi_ = ipar[H_PSI_I] + c * PSI_ISTRIDE
@@ -550,6 +543,7 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     Returns:
         A STATUS_* code: 0, or the surface that is not differentiable at p.
     """
+    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     m = ipar[H_M]
     n = nv - m
@@ -559,33 +553,33 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     if status != STATUS_OK:
         return status
     _psi(q, v, ipar, fpar, W)
-    r = _row(W, ipar, R_R)
-    rdot = _row(W, ipar, R_RDOT)
-    Jq = _block(W, ipar, R_JQ, nv)
-    dJq = _block(W, ipar, R_DJQ, nv)
+    r = W[ipar[rb + R_R]]
+    rdot = W[ipar[rb + R_RDOT]]
+    Jq = W[ipar[rb + R_JQ]:ipar[rb + R_JQ] + nv]
+    dJq = W[ipar[rb + R_DJQ]:ipar[rb + R_DJQ] + nv]
     for i in range(nv):
         acc = 0.0
         for j in range(nv):
             acc += Jq[i, j] * v[j]
         rdot[i] = acc
     # Trajectories (a TRAJ_EXTERNAL one was written into its rows by the caller).
-    r_pd = _row(W, ipar, R_RPD)
-    dr_pd = _row(W, ipar, R_DRPD)
-    ddr_pd = _row(W, ipar, R_DDRPD)
-    f_d = _row(W, ipar, R_FD)
+    r_pd = W[ipar[rb + R_RPD]]
+    dr_pd = W[ipar[rb + R_DRPD]]
+    ddr_pd = W[ipar[rb + R_DDRPD]]
+    f_d = W[ipar[rb + R_FD]]
     trajectory(t, ipar, fpar, ipar[H_TRP_I], r_pd, dr_pd, ddr_pd)
-    trajectory(t, ipar, fpar, ipar[H_TRF_I], f_d, _row(W, ipar, R_FD1), _row(W, ipar, R_FD2))
+    trajectory(t, ipar, fpar, ipar[H_TRF_I], f_d, W[ipar[rb + R_FD1]], W[ipar[rb + R_FD2]])
     # Errors (Eq. 19), the force integral (trapezoid), s (Eq. 21), ṙ_eq, r̈_eq (Eq. 24).
     gf = ipar[H_GAIN_F]
-    e_p = _row(W, ipar, R_EP)
-    de_p = _row(W, ipar, R_DEP)
-    e_f = _row(W, ipar, R_EF)
-    integral = _row(W, ipar, R_INT)
-    last_e_f = _row(W, ipar, R_LEF)
-    sc = _row(W, ipar, R_SC)
-    s = _row(W, ipar, R_S)
-    rdeq = _row(W, ipar, R_RDEQ)
-    rddeq = _row(W, ipar, R_RDDEQ)
+    e_p = W[ipar[rb + R_EP]]
+    de_p = W[ipar[rb + R_DEP]]
+    e_f = W[ipar[rb + R_EF]]
+    integral = W[ipar[rb + R_INT]]
+    last_e_f = W[ipar[rb + R_LEF]]
+    sc = W[ipar[rb + R_SC]]
+    s = W[ipar[rb + R_S]]
+    rdeq = W[ipar[rb + R_RDEQ]]
+    rddeq = W[ipar[rb + R_RDDEQ]]
     for i in range(n):
         e_p[i] = r[m + i] - r_pd[i]
         de_p[i] = rdot[m + i] - dr_pd[i]
@@ -608,20 +602,20 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         s[m + i] = de_p[i] + kp * e_p[i]
         rdeq[m + i] = dr_pd[i] - kp * e_p[i]
         rddeq[m + i] = ddr_pd[i] - kp * de_p[i]
-    tau = _row(W, ipar, R_TAU)
+    tau = W[ipar[rb + R_TAU]]
     if kind == KIND_NONE:
         for i in range(nv):
             tau[i] = 0.0
         return STATUS_OK
     # a = J_q⁻¹ ṙ_eq, b = J_q⁻¹ (r̈_eq - J̇_q a) from one LU of J_q.
-    LU = _block(W, ipar, R_LU, nv)
-    piv = _row(W, ipar, R_PIV)
+    LU = W[ipar[rb + R_LU]:ipar[rb + R_LU] + nv]
+    piv = W[ipar[rb + R_PIV]]
     for i in range(nv):
         for j in range(nv):
             LU[i, j] = Jq[i, j]
     lu_factor(LU, nv, piv)
-    a = _row(W, ipar, R_A)
-    b = _row(W, ipar, R_B)
+    a = W[ipar[rb + R_A]]
+    b = W[ipar[rb + R_B]]
     for i in range(nv):
         a[i] = rdeq[i]
     lu_solve(LU, nv, piv, a)
@@ -632,11 +626,11 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         b[i] = acc
     lu_solve(LU, nv, piv, b)
     # F̂ = Dᵀ (T Dᵀ)⁻¹ f (L̂ = D̂ᵀ, μ̂ = 0).
-    D = _block(W, ipar, R_D, m)
-    TD = _block(W, ipar, R_TD, m)
-    y = _row(W, ipar, R_Y)
-    fh = _row(W, ipar, R_FH)
-    tmp = _row(W, ipar, R_TMP)
+    D = W[ipar[rb + R_D]:ipar[rb + R_D] + m]
+    TD = W[ipar[rb + R_TD]:ipar[rb + R_TD] + m]
+    y = W[ipar[rb + R_Y]]
+    fh = W[ipar[rb + R_FH]]
+    tmp = W[ipar[rb + R_TMP]]
     so = ipar[H_SEL_F]
     for i in range(m):
         if ipar[H_SEL] == SEL_NORMAL:
@@ -655,8 +649,8 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
             acc += D[i, k] * y[i]
         fh[k] = acc
     # Ĵ_qᵀ T1 = M b + C a + g + J_pᵀ F̂ - J_qᵀ K_s s.
-    Jl = _block(W, ipar, R_JL, 3)
-    tau1 = _row(W, ipar, R_TAU1)
+    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
+    tau1 = W[ipar[rb + R_TAU1]]
     ks = gf + m + n
     for i in range(nv):
         tmp[i] = fpar[ks + i] * s[i]
@@ -674,7 +668,7 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
             tau[i] = tau1[i]
         return STATUS_OK
     # T1 = J_q⁻ᵀ (J_qᵀ T1), ε (Eq. 25), the boundary layer (Remark 6), τ (Eq. 23).
-    T1 = _row(W, ipar, R_T1)
+    T1 = W[ipar[rb + R_T1]]
     for i in range(nv):
         T1[i] = tau1[i]
     lu_solve_transposed(LU, nv, piv, T1)
@@ -688,7 +682,7 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     sc[SC_EPS] = eps
     ns = _norm(s, nv)
     scale = eps / ns if ns > delta else eps / delta
-    unit = _row(W, ipar, R_UNIT)
+    unit = W[ipar[rb + R_UNIT]]
     for i in range(nv):
         unit[i] = scale * s[i]
     for i in range(nv):

@@ -108,27 +108,26 @@ class FastStep:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
         """τ (a view of the buffer, overwritten by the next call)."""
-        try:
-            return self._run(t, q, v, f)
-        except TypeError:
-            # Lists, integer or strided arrays: convert once and retry (numba accepts
-            # only the compiled signature; nothing has run yet).
-            q = np.ascontiguousarray(q, dtype=float).reshape(-1)
-            v = np.ascontiguousarray(v, dtype=float).reshape(-1)
-            f = np.ascontiguousarray(f, dtype=float).reshape(-1)
-            return self._run(float(t), q, v, f)
-
-    def _run(self, t, q, v, f):
         model, data = self._model, self._data
-        pin.crba(model, data, q)
-        pin.computeGeneralizedGravity(model, data, q)
-        pin.computeCoriolisMatrix(model, data, q, v)
-        if self._extra_jacobians:
-            pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        for x, dx, ddx, traj in self._external:
-            x[: traj.dim], dx[: traj.dim], ddx[: traj.dim] = traj(t)
-        status = kern.vsc_step(t, q, v, f, self._M, self._C, self._g, self._J, self._dJ,
-                            self._rots, self._trans, self._ipar, self._fpar, self._W)
+        try:
+            pin.crba(model, data, q)
+            pin.computeGeneralizedGravity(model, data, q)
+            pin.computeCoriolisMatrix(model, data, q, v)
+            if self._extra_jacobians:
+                pin.computeJointJacobiansTimeVariation(model, data, q, v)
+            for x, dx, ddx, traj in self._external:
+                x[: traj.dim], dx[: traj.dim], ddx[: traj.dim] = traj(t)
+            status = kern.vsc_step(t, q, v, f, self._M, self._C, self._g, self._J, self._dJ,
+                                   self._rots, self._trans, self._ipar, self._fpar, self._W)
+        except TypeError:
+            # Lists, integer or strided arrays: Pinocchio or the kernel (compiled for
+            # contiguous float64 only) refused them before anything changed. Convert
+            # once and retry; a second refusal is a genuine error.
+            converted = (float(t), *(np.ascontiguousarray(x, dtype=float).reshape(-1)
+                                     for x in (q, v, f)))
+            if all(a is b for a, b in zip(converted[1:], (q, v, f), strict=True)):
+                raise
+            return self(*converted)
         self.has_run = True
         if status:
             raise InvalidSurface(_STATUS_MESSAGES[status])

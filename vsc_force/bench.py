@@ -1,0 +1,594 @@
+"""Benchmarks: the controller step against the Pinocchio floor, plant throughput, scaling.
+
+``vsc-force bench`` (and the scripts in ``benchmarks/``) answer one question first: does
+the controller fit a 1 kHz loop with room to spare? Every number is measured in one
+process, the robots interleaved round by round after a warm-up round, and reported as the
+median over the rounds with its spread:
+
+- ``floor_us``: the Pinocchio calls one controller step needs, as the issue states them
+  (``computeAllTerms``, ``computeCoriolisMatrix``, ``computeJointJacobiansTimeVariation``,
+  ``updateFramePlacement``, ``getFrameJacobian``, ``getFrameJacobianTimeVariation``);
+- ``floor_min_us``: the three calls the compiled step makes (``crba``,
+  ``computeGeneralizedGravity``, ``computeCoriolisMatrix``: they leave every term the six
+  leave, see :mod:`vsc_force.fast.step`);
+- ``step_us``: one full :meth:`VscController.step`, ``ratio`` = step / floor and
+  ``ratio_min`` = step / floor_min; ``step_numpy_us``: the numpy path of the same step;
+- ``plant_us``: one plant sample (``Plant.advance`` over one sample period, all its RK4
+  substeps), ``plant_ratio`` = plant / (4 x substeps ``pin.aba`` calls);
+- ``rtf``: simulated seconds per wall second of the robot's scenario (without the
+  viewer and without the a-priori analysis), over its first ``rtf_duration`` seconds.
+
+Robots: the arms run their built-in scenarios (``ums2_paper``, ``ur5_sphere``,
+``panda_tilted_plane``, ``kinova_plane``); ``chainN`` is a generated serial chain of N
+revolute joints (:func:`chain_urdf`) pressing 10 N on a plane under its tip
+(:func:`chain_scenario`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import InvalidInput, ScenarioError
+
+ARM_SCENARIOS = {"ums2": "ums2_paper", "ur5": "ur5_sphere", "panda": "panda_tilted_plane",
+                 "kinova": "kinova_plane"}
+"""The arms and their built-in scenarios."""
+
+CHAIN_SIZES = (2, 4, 8, 16, 32)
+"""Joint counts of the generated chains (``chain2`` ... ``chain32``)."""
+
+DEFAULT_ROBOTS = (*ARM_SCENARIOS, *(f"chain{n}" for n in CHAIN_SIZES))
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+# ---------------------------------------------------------------------- generated chains
+CHAIN_REACH = 0.9      # [m] total length of the links
+CHAIN_MASS = 6.0       # [kg] total mass of the links
+_CHAIN_RADIUS = 0.03   # [m] links are solid rods of this radius
+_CHAIN_AXES = {2: "yy", 4: "zyyy"}
+_CHAIN_PATTERN = "zyyxyx"  # yaw, shoulder, elbow, roll, pitch, roll, then repeated
+
+
+def chain_axes(nv: int) -> str:
+    """The joint axes of the nv-joint chain, one letter (x, y, z) per joint."""
+    if nv in _CHAIN_AXES:
+        return _CHAIN_AXES[nv]
+    if nv < 6:
+        raise InvalidInput(f"chains have nv in {sorted(_CHAIN_AXES)} or nv >= 6, got {nv}")
+    return (_CHAIN_PATTERN * (nv // 6 + 1))[:nv]
+
+
+def chain_urdf(nv: int) -> str:
+    """URDF of a serial chain of nv revolute joints (rod links along x, tip frame "tip").
+
+    Link i has length l = ``CHAIN_REACH``/nv and mass ``CHAIN_MASS``/nv, a solid rod of
+    radius 3 cm along its x axis; joint i + 1 sits at its end. The axes follow
+    :func:`chain_axes`. The fixed frame ``tip`` is at the end of the last link.
+    """
+    axes = chain_axes(nv)
+    length, mass, r = CHAIN_REACH / nv, CHAIN_MASS / nv, _CHAIN_RADIUS
+    ixx = 0.5 * mass * r * r
+    iyy = mass * (3 * r * r + length * length) / 12.0
+    vec = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}
+    parts = [f'<?xml version="1.0"?>\n<robot name="chain{nv}">', '  <link name="base"/>']
+    parent = "base"
+    for i, axis in enumerate(axes, start=1):
+        origin = "0 0 0" if i == 1 else f"{length:.12g} 0 0"
+        parts += [
+            f'  <link name="l{i}"><inertial><origin xyz="{length / 2:.12g} 0 0"/>'
+            f'<mass value="{mass:.12g}"/><inertia ixx="{ixx:.12g}" ixy="0" ixz="0" '
+            f'iyy="{iyy:.12g}" iyz="0" izz="{iyy:.12g}"/></inertial></link>',
+            f'  <joint name="j{i}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="l{i}"/><origin xyz="{origin}"/><axis xyz="{vec[axis]}"/>'
+            '<limit lower="-6.3" upper="6.3" effort="1000" velocity="100"/></joint>',
+        ]
+        parent = f"l{i}"
+    parts += ['  <link name="tip"/>',
+              f'  <joint name="tip_joint" type="fixed"><parent link="{parent}"/>'
+              f'<child link="tip"/><origin xyz="{length:.12g} 0 0"/></joint>', "</robot>"]
+    return "\n".join(parts) + "\n"
+
+
+def chain_start(nv: int) -> dict[str, float]:
+    """Start joint values [rad] of the nv-joint chain: bent, tip below the base."""
+    axes = chain_axes(nv)
+    pitch = [i for i, a in enumerate(axes) if a == "y"]
+    values = {}
+    for i, axis in enumerate(axes):
+        if axis == "y":
+            # the pitch joints share a 100 deg bend (the tip points down and forward),
+            # the first one leaning forward
+            values[f"j{i + 1}"] = math.radians(100.0) / len(pitch) * (1.4 if i == pitch[0]
+                                                                       else 0.9)
+        elif axis == "z":
+            values[f"j{i + 1}"] = 0.15 * (1 + i % 3)
+        else:
+            values[f"j{i + 1}"] = 0.25 * (-1) ** i
+    return values
+
+
+def chain_free_joints(nv: int) -> tuple[int, ...]:
+    """The 6 joints (1-based) the default Ψ of an nv ≥ 6 chain leaves free.
+
+    The others are the redundancy components of Ψ. Two at the base, two in the middle,
+    the last two: J_q is then well conditioned at :func:`chain_start` (cond(J_q) ≈ 30,
+    120 and 300 for nv = 8, 16 and 32), unlike the first six (≈ 2e3 for nv = 16).
+    """
+    h = nv // 2
+    return (1, 2, h + 1, h + 2, nv - 1, nv)
+
+
+def chain_scenario(nv: int, folder: Path | str) -> dict:
+    """A scenario document: the nv-joint chain presses 10 N on a plane under its tip.
+
+    The URDF is written to ``folder``. The true plane is tilted 2 deg from the estimate
+    and has friction μ = 0.1 (estimate 0); the bounds are given (not computed). Ψ is the
+    tip's position along x (nv = 2); x, y and the shoulder j2 (nv = 4); the arm default
+    with the last nv - 6 joints for the redundancy (nv ≥ 6). The tip moves on a circle
+    of 2 cm radius (a 2 cm cosine along x for nv = 2).
+    """
+    from .robot import Robot
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"chain{nv}.urdf"
+    path.write_text(chain_urdf(nv), encoding="utf-8")
+    start = chain_start(nv)
+    robot = Robot.load(path)
+    p0 = robot.frame_position(robot.configuration(start), "tip")
+    point = [float(x) for x in p0]
+    plane = {"kind": "plane", "point": point, "normal": [0.0, 0.0, -1.0]}
+    controller: dict = {
+        "kind": "vsc", "surfaces": [dict(plane)], "force": {"kind": "normal"},
+        "Kf": 0.2, "Kp": 20.0, "Ks": 10.0, "eps1": 1.0, "boundary_layer": 0.1,
+        # The model is exact; the plane's 2 deg tilt and the friction are not.
+        "bounds": {"delta_M": 0.0, "delta_C": 0.0, "delta_g": 0.0, "delta_B": 0.15,
+                   "delta_F": 0.0, "gamma": 0.05},
+    }
+    if nv == 2:
+        controller["coordinates"] = [{"kind": "position", "direction": [1.0, 0.0, 0.0],
+                                      "origin": point}]
+        position = {"kind": "cosine", "offset": [0.0], "amplitude": [0.02],
+                    "omega": math.pi, "origin": "start"}
+    else:
+        if nv == 4:
+            controller["coordinates"] = [
+                {"kind": "position", "direction": [1.0, 0.0, 0.0], "origin": point},
+                {"kind": "position", "direction": [0.0, 1.0, 0.0], "origin": point},
+                {"kind": "joint", "joint": "j2"}]
+        else:
+            controller["coordinates"] = "default"
+            free = chain_free_joints(nv)
+            controller["redundant_joints"] = [f"j{i}" for i in range(1, nv + 1)
+                                              if i not in free]
+        position = {"kind": "circle", "center": 0.0, "radius": 0.02, "period": 2.0,
+                    "ramp": 0.5, "origin": "start"}
+    return {
+        "name": f"chain{nv}", "description": f"generated {nv}-joint chain on a plane",
+        "duration": 2.0, "sample_time": 0.00125, "substeps": 4,
+        "robot": {"model": str(path), "contact_frame": "tip", "locked_joints": []},
+        "plant": {"friction": 0.1, "sliding_regularization": 0.002,
+                  "surfaces": [{**plane, "tilt": 2.0, "tilt_axis": [0.0, 1.0, 0.0]}]},
+        "controller": controller,
+        "trajectory": {"position": position,
+                       "force": {"kind": "constant", "value": [10.0]}},
+        "initial": {"q": start},
+    }
+
+
+# ---------------------------------------------------------------------- cases
+@dataclass
+class Case:
+    """One robot of the benchmark: its experiment and a few states of its closed loop.
+
+    Attributes:
+        robot: Name (``"panda"``, ``"chain8"``, ...).
+        scenario: The scenario's name.
+        experiment: The built experiment, or None when it could not be built.
+        note: Why the robot is skipped, or remarks.
+        states: (t, q, v, f, τ) of the first samples of its closed loop.
+    """
+
+    robot: str
+    scenario: str
+    experiment: object | None = None
+    note: str = ""
+    states: list[tuple] = field(default_factory=list)
+
+    @property
+    def nv(self) -> int | None:
+        """Degrees of freedom."""
+        return None if self.experiment is None else self.experiment.robot.nv
+
+
+def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
+    """Build the robot's experiment and record the first ``n_states`` closed-loop samples.
+
+    Raises:
+        InvalidInput: An unknown robot name (the message lists the names).
+    """
+    from .experiment import build_experiment
+    from .scenario import Scenario
+    from .simulation import simulate
+
+    if robot in ARM_SCENARIOS:
+        name = ARM_SCENARIOS[robot]
+        try:
+            scenario = Scenario.load(name)
+        except ScenarioError as err:
+            return Case(robot, name, note=f"skipped: scenario {name!r} is missing ({err})")
+    elif robot.startswith("chain") and robot[5:].isdigit():
+        nv = int(robot[5:])
+        name = robot
+        scenario = Scenario.from_dict(chain_scenario(nv, folder))
+    else:
+        raise InvalidInput(f"unknown benchmark robot {robot!r}; valid names are "
+                           f"{list(ARM_SCENARIOS)} and chainN (N = 2, 4 or >= 6), e.g. "
+                           f"{[f'chain{n}' for n in CHAIN_SIZES]}")
+    experiment = build_experiment(scenario)
+    ts = scenario.sample_time
+    result = simulate(experiment, duration=(n_states - 1) * ts, analyse=False)
+    a = result.arrays
+    states = [(float(a["t"][k]), a["q"][k].copy(), a["v"][k].copy(), a["f"][k].copy(),
+               a["tau"][k].copy()) for k in range(len(a["t"]))]
+    note = "" if experiment.controller.path == "compiled" else \
+        f"numpy step: {experiment.controller.jit_reason}"
+    return Case(robot, name, experiment=experiment, note=note, states=states)
+
+
+# ---------------------------------------------------------------------- timers
+def floor_calls(model: pin.Model, frame_id: int) -> Callable:
+    """f(q, v): the Pinocchio calls of one step as the issue states them (``floor_us``)."""
+    data = model.createData()
+
+    def floor(q, v):
+        pin.computeAllTerms(model, data, q, v)
+        pin.computeCoriolisMatrix(model, data, q, v)
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacement(model, data, frame_id)
+        pin.getFrameJacobian(model, data, frame_id, _LWA)
+        pin.getFrameJacobianTimeVariation(model, data, frame_id, _LWA)
+
+    return floor
+
+
+def minimal_calls(model: pin.Model) -> Callable:
+    """f(q, v): the three Pinocchio calls the compiled step makes (``floor_min_us``)."""
+    data = model.createData()
+
+    def minimal(q, v):
+        pin.crba(model, data, q)
+        pin.computeGeneralizedGravity(model, data, q)
+        pin.computeCoriolisMatrix(model, data, q, v)
+
+    return minimal
+
+
+def _block_timer(fn: Callable, args: list[tuple], before: Callable | None = None
+                 ) -> Callable[[int], float]:
+    """run(n): seconds for n calls fn(*args[k % len(args)]) (the argument list is built once)."""
+    cache: dict[int, list[tuple]] = {}
+
+    def run(n: int) -> float:
+        calls = cache.get(n)
+        if calls is None:
+            calls = cache[n] = [args[k % len(args)] for k in range(n)]
+        if before is not None:
+            before()
+        start = time.perf_counter()
+        for a in calls:
+            fn(*a)
+        return time.perf_counter() - start
+
+    return run
+
+
+def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
+    """The timed operations of a case: name -> (run(n) -> seconds, calls per unit).
+
+    ``calls per unit``: ``aba16`` is timed per ``pin.aba`` call and reported for the
+    4 x substeps calls of one plant sample.
+    """
+    from .controller import VscController
+
+    ex = case.experiment
+    ctrl = ex.controller
+    model_hat = ctrl.coordinates.robot.model
+    fid = ctrl.coordinates.frame_id
+    sc = ex.scenario
+    ts, substeps = sc.sample_time, sc.substeps
+    qv = [(s[1], s[2]) for s in case.states]
+    numpy_ctrl = VscController(ctrl.coordinates, ctrl.force_selection, ctrl.gains,
+                               ctrl.bounds, ctrl.position_trajectory, ctrl.force_trajectory,
+                               ctrl.kind, jit=False)
+    states = case.states
+    plant = ex.plant
+    plant_args = [(s[0], s[1], s[2], s[4], ts, substeps) for s in case.states]
+    true_model = plant.robot.model
+    aba_data = true_model.createData()
+    aba_args = [(true_model, aba_data, s[1], s[2], s[4], pin.Convention.WORLD)
+                for s in case.states]
+
+    def stepper(controller):
+        cache: dict[int, list[tuple]] = {}
+
+        def run(n: int) -> float:
+            calls = cache.get(n)
+            if calls is None:
+                # Monotonic sample times: the force integral sees a regular clock.
+                calls = cache[n] = [(k * ts, *states[k % len(states)][1:4])
+                                    for k in range(n)]
+            controller.reset()
+            start = time.perf_counter()
+            for a in calls:
+                controller.step(*a)
+            return time.perf_counter() - start
+
+        return run
+
+    return {
+        "floor": (_block_timer(floor_calls(model_hat, fid), qv), 1),
+        "floor_min": (_block_timer(minimal_calls(model_hat), qv), 1),
+        "step": (stepper(ctrl), 1),
+        "step_numpy": (stepper(numpy_ctrl), 1),
+        "plant": (_block_timer(plant.advance, plant_args, before=plant.reset), 1),
+        "aba": (_block_timer(pin.aba, aba_args), 1),
+    }
+
+
+def _calibrate(run: Callable[[int], float], target: float) -> int:
+    """Calls per block so that one block takes about ``target`` seconds."""
+    n = 1
+    while True:
+        elapsed = run(n)
+        if elapsed >= target / 4 or n >= 1 << 20:
+            return max(1, int(n * target / max(elapsed, 1e-9)))
+        n *= 4
+
+
+def _spread(values: Sequence[float]) -> float:
+    """Half the interquartile range relative to the median [-]."""
+    if len(values) < 2:
+        return 0.0
+    q = statistics.quantiles(values, n=4, method="inclusive")
+    med = statistics.median(values)
+    return 0.5 * (q[2] - q[0]) / med if med else 0.0
+
+
+# ---------------------------------------------------------------------- the run
+@dataclass
+class BenchResult:
+    """Medians over the rounds, per robot (the JSON document of ``vsc-force bench``).
+
+    Attributes:
+        rows: One dictionary per robot (keys of :data:`ROW_KEYS`, then extras).
+        machine: Where it ran.
+        command: How it was started.
+        fit: Fitted exponents p of cost ∝ nv^p over the generated chains.
+    """
+
+    rows: list[dict]
+    machine: dict
+    command: str
+    fit: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        """JSON-ready document."""
+        return {"command": self.command, "machine": self.machine, "fit": self.fit,
+                "robots": self.rows}
+
+
+ROW_KEYS = ("robot", "nv", "floor_us", "step_us", "ratio", "plant_us", "plant_ratio", "rtf")
+"""The keys every robot's row has (``--json``); extras follow."""
+
+
+def machine_info() -> dict:
+    """CPU, Python and library versions."""
+    import numpy
+    import scipy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        import numba
+
+        numba_version = numba.__version__
+    except ImportError:
+        numba_version = None
+    return {"cpu": cpu, "cpus": os.cpu_count(), "system": platform.platform(),
+            "python": platform.python_version(), "pinocchio": pin.__version__,
+            "numpy": numpy.__version__, "scipy": scipy.__version__, "numba": numba_version}
+
+
+def fit_exponent(nv: Sequence[float], cost: Sequence[float]) -> float:
+    """Least-squares p of log(cost) = p log(nv) + c."""
+    x, y = np.log(np.asarray(nv, float)), np.log(np.asarray(cost, float))
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
+            rtf_duration: float = 1.0, rtf_repeats: int = 3,
+            progress: Callable[[str], None] | None = None) -> list[dict]:
+    """Time every case, interleaved round by round after one warm-up round.
+
+    Args:
+        cases: The robots (those without an experiment get a row of Nones and the note).
+        repeats: Rounds whose medians are reported.
+        block: Seconds per timed block (the call count is calibrated in the warm-up).
+        rtf_duration: Simulated seconds of each real-time-factor run [s].
+        rtf_repeats: Rounds of the real-time-factor runs.
+        progress: Called with a line of text as rounds finish.
+
+    Returns:
+        One row per case.
+    """
+    from .exceptions import VscForceError
+    from .simulation import simulate
+
+    live = [c for c in cases if c.experiment is not None]
+    timers = {c.robot: case_timers(c) for c in live}
+    counts: dict[tuple[str, str], int] = {}
+    samples: dict[tuple[str, str], list[float]] = {}
+    for c in live:  # warm-up round, which also calibrates the block sizes
+        for name, (run, _) in timers[c.robot].items():
+            counts[c.robot, name] = _calibrate(run, block)
+            run(counts[c.robot, name])
+    for r in range(repeats):
+        for c in live:
+            for name, (run, _) in timers[c.robot].items():
+                n = counts[c.robot, name]
+                samples.setdefault((c.robot, name), []).append(run(n) / n * 1e6)
+        if progress is not None:
+            progress(f"round {r + 1}/{repeats}")
+    rtf: dict[str, list[float]] = {c.robot: [] for c in live}
+    rtf_note: dict[str, str] = {}
+    for r in range(rtf_repeats):
+        for c in live:
+            if c.robot in rtf_note:
+                continue
+            ex = c.experiment
+            duration = min(rtf_duration, ex.scenario.duration)
+            try:
+                result = simulate(ex, duration=duration, analyse=False)
+            except VscForceError as err:
+                rtf_note[c.robot] = f"rtf run failed: {' '.join(str(err).split())[:120]}"
+                continue
+            rtf[c.robot].append(duration / result.info["wall_time"])
+        if progress is not None:
+            progress(f"real-time factor round {r + 1}/{rtf_repeats}")
+    rows = []
+    for c in cases:
+        if c.experiment is None:
+            rows.append({**dict.fromkeys(ROW_KEYS), "robot": c.robot, "note": c.note})
+            continue
+        ex = c.experiment
+        med = {name: statistics.median(samples[c.robot, name]) for name in timers[c.robot]}
+        spread = {name: round(_spread(samples[c.robot, name]), 4) for name in timers[c.robot]}
+        aba_calls = 4 * ex.scenario.substeps
+        notes = [x for x in (c.note, rtf_note.get(c.robot, "")) if x]
+        rows.append({
+            "robot": c.robot, "nv": ex.robot.nv,
+            "floor_us": med["floor"], "step_us": med["step"],
+            "ratio": med["step"] / med["floor"],
+            "plant_us": med["plant"], "plant_ratio": med["plant"] / (aba_calls * med["aba"]),
+            "rtf": statistics.median(rtf[c.robot]) if rtf[c.robot] else None,
+            "floor_min_us": med["floor_min"], "ratio_min": med["step"] / med["floor_min"],
+            "step_numpy_us": med["step_numpy"], "aba_us": med["aba"],
+            "aba_calls_per_sample": aba_calls, "scenario": c.scenario,
+            "path": ex.controller.path, "nq": ex.robot.nq, "m": ex.m,
+            "spread": spread, "rounds": repeats, "rtf_duration": min(rtf_duration,
+                                                                     ex.scenario.duration),
+            "note": "; ".join(notes),
+        })
+    return rows
+
+
+def chain_fit(rows: Sequence[dict]) -> dict:
+    """Exponents p of cost ∝ nv^p over the generated chains (step, floor, plant)."""
+    chains = [r for r in rows if str(r["robot"]).startswith("chain") and r["nv"]]
+    if len(chains) < 2:
+        return {}
+    nv = [r["nv"] for r in chains]
+    return {"chains": [r["robot"] for r in chains],
+            **{f"{key}_exponent": round(fit_exponent(nv, [r[key] for r in chains]), 3)
+               for key in ("step_us", "floor_us", "floor_min_us", "plant_us")}}
+
+
+def format_table(rows: Sequence[dict]) -> str:
+    """The table of ``vsc-force bench`` (medians; ± is half the interquartile range)."""
+    head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>15}{'ratio':>7}"
+            f"{'min_us':>8}{'ratio_min':>10}{'numpy_us':>10}{'plant_us':>10}"
+            f"{'plant_ratio':>12}{'rtf':>7}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if r["floor_us"] is None:
+            lines.append(f"{r['robot']:<9}  {r.get('note', '')}")
+            continue
+        sp = r["spread"]
+        step = f"{r['step_us']:.2f} ±{100 * sp['step']:.0f}%"
+        rtf = "n/a" if r["rtf"] is None else f"{r['rtf']:.2f}"
+        lines.append(
+            f"{r['robot']:<9}{r['nv']:>4}{r['floor_us']:>10.2f}{step:>15}{r['ratio']:>7.2f}"
+            f"{r['floor_min_us']:>8.2f}{r['ratio_min']:>10.2f}{r['step_numpy_us']:>10.1f}"
+            f"{r['plant_us']:>10.1f}{r['plant_ratio']:>12.1f}{rtf:>7}")
+        if r.get("note"):
+            lines.append(f"{'':<9}  note: {r['note']}")
+    return "\n".join(lines)
+
+
+def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None = None,
+              repeats: int = 7, *, block: float = 0.02, rtf_duration: float = 1.0,
+              rtf_repeats: int = 3, out=None) -> BenchResult:
+    """``vsc-force bench``: build the robots, measure, print the table, write the JSON.
+
+    Args:
+        robots: Names (default :data:`DEFAULT_ROBOTS`).
+        json_path: Also write the results there.
+        repeats: Timed rounds (after one warm-up round).
+        block: Seconds per timed block.
+        rtf_duration: Simulated seconds per real-time-factor run [s].
+        rtf_repeats: Real-time-factor rounds.
+        out: Text stream for the table (default stdout); progress goes to stderr.
+
+    Returns:
+        The results.
+
+    Raises:
+        InvalidInput: An unknown robot name or repeats < 1.
+    """
+    import sys
+
+    out = sys.stdout if out is None else out
+    if repeats < 1:
+        raise InvalidInput(f"repeats must be at least 1, got {repeats}")
+    names = list(robots or DEFAULT_ROBOTS)
+
+    def say(text: str) -> None:
+        print(f"bench: {text}", file=sys.stderr, flush=True)
+
+    with tempfile.TemporaryDirectory(prefix="vsc-force-bench-") as folder:
+        cases = []
+        for name in names:
+            start = time.perf_counter()
+            case = load_case(name, folder)
+            say(f"{name}: built in {time.perf_counter() - start:.1f} s"
+                + (f" ({case.note})" if case.note else ""))
+            cases.append(case)
+        rows = measure(cases, repeats=repeats, block=block, rtf_duration=rtf_duration,
+                       rtf_repeats=rtf_repeats, progress=say)
+    command = "vsc-force bench " + " ".join(
+        (["--robots", *names] if robots else []) + ["--repeats", str(repeats)]
+        + (["--json", str(json_path)] if json_path else []))
+    result = BenchResult(rows=rows, machine=machine_info(), command=command,
+                         fit=chain_fit(rows))
+    print(format_table(rows), file=out)
+    if result.fit:
+        f = result.fit
+        print(f"cost ∝ nv^p over {', '.join(f['chains'])}: step p = {f['step_us_exponent']}"
+              f", floor p = {f['floor_us_exponent']}, plant p = {f['plant_us_exponent']}",
+              file=out)
+    m = result.machine
+    print(f"machine: {m['cpu']} ({m['cpus']} CPUs), Python {m['python']}, Pinocchio "
+          f"{m['pinocchio']}, numpy {m['numpy']}, numba {m['numba']}", file=out)
+    if json_path:
+        Path(json_path).write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+        print(f"wrote {json_path}", file=out)
+    return result
