@@ -424,8 +424,13 @@ def fit_exponent(nv: Sequence[float], cost: Sequence[float]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
+TIMER_NAMES = ("floor", "floor_min", "step", "step_numpy", "plant", "aba")
+"""The timed operations of :func:`case_timers`."""
+
+
 def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
             rtf_duration: float = 1.0, rtf_repeats: int = 3,
+            timers: Sequence[str] = TIMER_NAMES,
             progress: Callable[[str], None] | None = None) -> list[dict]:
     """Time every case, interleaved round by round after one warm-up round.
 
@@ -434,26 +439,31 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
         repeats: Rounds whose medians are reported.
         block: Seconds per timed block (the call count is calibrated in the warm-up).
         rtf_duration: Simulated seconds of each real-time-factor run [s].
-        rtf_repeats: Rounds of the real-time-factor runs.
+        rtf_repeats: Rounds of the real-time-factor runs (0: no real-time factor).
+        timers: Which of :data:`TIMER_NAMES` to time.
         progress: Called with a line of text as rounds finish.
 
     Returns:
-        One row per case.
+        One row per case (None where a quantity was not measured).
     """
     from .exceptions import VscForceError
     from .simulation import simulate
 
+    unknown = [t for t in timers if t not in TIMER_NAMES]
+    if unknown:
+        raise InvalidInput(f"unknown timer {unknown[0]!r}; valid timers are "
+                           f"{list(TIMER_NAMES)}")
     live = [c for c in cases if c.experiment is not None]
-    timers = {c.robot: case_timers(c) for c in live}
+    runs = {c.robot: {k: v for k, v in case_timers(c).items() if k in timers} for c in live}
     counts: dict[tuple[str, str], int] = {}
     samples: dict[tuple[str, str], list[float]] = {}
     for c in live:  # warm-up round, which also calibrates the block sizes
-        for name, (run, _) in timers[c.robot].items():
+        for name, (run, _) in runs[c.robot].items():
             counts[c.robot, name] = _calibrate(run, block)
             run(counts[c.robot, name])
-    for r in range(repeats):
+    for r in range(repeats if timers else 0):
         for c in live:
-            for name, (run, _) in timers[c.robot].items():
+            for name, (run, _) in runs[c.robot].items():
                 n = counts[c.robot, name]
                 samples.setdefault((c.robot, name), []).append(run(n) / n * 1e6)
         if progress is not None:
@@ -474,31 +484,38 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
             rtf[c.robot].append(duration / result.info["wall_time"])
         if progress is not None:
             progress(f"real-time factor round {r + 1}/{rtf_repeats}")
-    rows = []
-    for c in cases:
-        if c.experiment is None:
-            rows.append({**dict.fromkeys(ROW_KEYS), "robot": c.robot, "note": c.note})
-            continue
-        ex = c.experiment
-        med = {name: statistics.median(samples[c.robot, name]) for name in timers[c.robot]}
-        spread = {name: round(_spread(samples[c.robot, name]), 4) for name in timers[c.robot]}
-        aba_calls = 4 * ex.scenario.substeps
-        notes = [x for x in (c.note, rtf_note.get(c.robot, "")) if x]
-        rows.append({
-            "robot": c.robot, "nv": ex.robot.nv,
-            "floor_us": med["floor"], "step_us": med["step"],
-            "ratio": med["step"] / med["floor"],
-            "plant_us": med["plant"], "plant_ratio": med["plant"] / (aba_calls * med["aba"]),
-            "rtf": statistics.median(rtf[c.robot]) if rtf[c.robot] else None,
-            "floor_min_us": med["floor_min"], "ratio_min": med["step"] / med["floor_min"],
-            "step_numpy_us": med["step_numpy"], "aba_us": med["aba"],
-            "aba_calls_per_sample": aba_calls, "scenario": c.scenario,
-            "path": ex.controller.path, "nq": ex.robot.nq, "m": ex.m,
-            "spread": spread, "rounds": repeats, "rtf_duration": min(rtf_duration,
-                                                                     ex.scenario.duration),
-            "note": "; ".join(notes),
-        })
-    return rows
+    return [_row(c, samples, rtf, rtf_note, repeats, rtf_duration) for c in cases]
+
+
+def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> dict:
+    """One robot's row of medians and ratios (None where not measured)."""
+    if c.experiment is None:
+        return {**dict.fromkeys(ROW_KEYS), "robot": c.robot, "note": c.note}
+    ex = c.experiment
+    med = {name: (statistics.median(samples[c.robot, name])
+                  if (c.robot, name) in samples else None) for name in TIMER_NAMES}
+    spread = {name: round(_spread(samples[c.robot, name]), 4) for name in TIMER_NAMES
+              if (c.robot, name) in samples}
+
+    def ratio(a, b, times=1):
+        return None if med[a] is None or med[b] is None else med[a] / (times * med[b])
+
+    aba_calls = 4 * ex.scenario.substeps
+    notes = [x for x in (c.note, rtf_note.get(c.robot, "")) if x]
+    return {
+        "robot": c.robot, "nv": ex.robot.nv,
+        "floor_us": med["floor"], "step_us": med["step"], "ratio": ratio("step", "floor"),
+        "plant_us": med["plant"], "plant_ratio": ratio("plant", "aba", aba_calls),
+        "rtf": statistics.median(rtf[c.robot]) if rtf.get(c.robot) else None,
+        "floor_min_us": med["floor_min"], "ratio_min": ratio("step", "floor_min"),
+        "step_numpy_us": med["step_numpy"], "aba_us": med["aba"],
+        "aba_calls_per_sample": aba_calls, "scenario": c.scenario,
+        "path": ex.controller.path, "plant_path": getattr(ex.plant, "path", "numpy"),
+        "nq": ex.robot.nq, "m": ex.m,
+        "spread": spread, "rounds": repeats,
+        "rtf_duration": min(rtf_duration, ex.scenario.duration),
+        "note": "; ".join(notes),
+    }
 
 
 def chain_fit(rows: Sequence[dict]) -> dict:
@@ -509,34 +526,50 @@ def chain_fit(rows: Sequence[dict]) -> dict:
     nv = [r["nv"] for r in chains]
     return {"chains": [r["robot"] for r in chains],
             **{f"{key}_exponent": round(fit_exponent(nv, [r[key] for r in chains]), 3)
-               for key in ("step_us", "floor_us", "floor_min_us", "plant_us")}}
+               for key in ("step_us", "floor_us", "floor_min_us", "step_numpy_us",
+                           "plant_us")
+               if all(r[key] is not None for r in chains)}}
+
+
+def _cell(value, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
 
 
 def format_table(rows: Sequence[dict]) -> str:
     """The table of ``vsc-force bench`` (medians; ± is half the interquartile range)."""
-    head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>15}{'ratio':>7}"
+    head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>14}{'ratio':>7}"
             f"{'min_us':>8}{'ratio_min':>10}{'numpy_us':>10}{'plant_us':>10}"
             f"{'plant_ratio':>12}{'rtf':>7}")
     lines = [head, "-" * len(head)]
     for r in rows:
-        if r["floor_us"] is None:
+        if r["nv"] is None:
             lines.append(f"{r['robot']:<9}  {r.get('note', '')}")
             continue
-        sp = r["spread"]
-        step = f"{r['step_us']:.2f} ±{100 * sp['step']:.0f}%"
-        rtf = "n/a" if r["rtf"] is None else f"{r['rtf']:.2f}"
+        step = _cell(r["step_us"], ".2f")
+        if "step" in r["spread"]:
+            step += f" ±{100 * r['spread']['step']:.0f}%"
         lines.append(
-            f"{r['robot']:<9}{r['nv']:>4}{r['floor_us']:>10.2f}{step:>15}{r['ratio']:>7.2f}"
-            f"{r['floor_min_us']:>8.2f}{r['ratio_min']:>10.2f}{r['step_numpy_us']:>10.1f}"
-            f"{r['plant_us']:>10.1f}{r['plant_ratio']:>12.1f}{rtf:>7}")
+            f"{r['robot']:<9}{r['nv']:>4}{_cell(r['floor_us'], '.2f'):>10}{step:>14}"
+            f"{_cell(r['ratio'], '.2f'):>7}{_cell(r['floor_min_us'], '.2f'):>8}"
+            f"{_cell(r['ratio_min'], '.2f'):>10}{_cell(r['step_numpy_us'], '.1f'):>10}"
+            f"{_cell(r['plant_us'], '.1f'):>10}{_cell(r['plant_ratio'], '.1f'):>12}"
+            f"{_cell(r['rtf'], '.2f'):>7}")
         if r.get("note"):
             lines.append(f"{'':<9}  note: {r['note']}")
     return "\n".join(lines)
 
 
+def fit_line(fit: dict) -> str:
+    """One line with the fitted exponents."""
+    parts = [f"{key[:-9].replace('_us', '')} p = {value}" for key, value in fit.items()
+             if key.endswith("_exponent")]
+    return f"cost ∝ nv^p over {', '.join(fit['chains'])}: " + ", ".join(parts)
+
+
 def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None = None,
               repeats: int = 7, *, block: float = 0.02, rtf_duration: float = 1.0,
-              rtf_repeats: int = 3, out=None) -> BenchResult:
+              rtf_repeats: int = 3, timers: Sequence[str] = TIMER_NAMES,
+              out=None) -> BenchResult:
     """``vsc-force bench``: build the robots, measure, print the table, write the JSON.
 
     Args:
@@ -545,7 +578,8 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
         repeats: Timed rounds (after one warm-up round).
         block: Seconds per timed block.
         rtf_duration: Simulated seconds per real-time-factor run [s].
-        rtf_repeats: Real-time-factor rounds.
+        rtf_repeats: Real-time-factor rounds (0: none).
+        timers: Which of :data:`TIMER_NAMES` to time.
         out: Text stream for the table (default stdout); progress goes to stderr.
 
     Returns:
@@ -573,7 +607,7 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
                 + (f" ({case.note})" if case.note else ""))
             cases.append(case)
         rows = measure(cases, repeats=repeats, block=block, rtf_duration=rtf_duration,
-                       rtf_repeats=rtf_repeats, progress=say)
+                       rtf_repeats=rtf_repeats, timers=timers, progress=say)
     command = "vsc-force bench " + " ".join(
         (["--robots", *names] if robots else []) + ["--repeats", str(repeats)]
         + (["--json", str(json_path)] if json_path else []))
@@ -581,10 +615,7 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
                          fit=chain_fit(rows))
     print(format_table(rows), file=out)
     if result.fit:
-        f = result.fit
-        print(f"cost ∝ nv^p over {', '.join(f['chains'])}: step p = {f['step_us_exponent']}"
-              f", floor p = {f['floor_us_exponent']}, plant p = {f['plant_us_exponent']}",
-              file=out)
+        print(fit_line(result.fit), file=out)
     m = result.machine
     print(f"machine: {m['cpu']} ({m['cpus']} CPUs), Python {m['python']}, Pinocchio "
           f"{m['pinocchio']}, numpy {m['numpy']}, numba {m['numba']}", file=out)
