@@ -4,9 +4,11 @@ Run as ``python benchmarks/jit_compile.py``.
 
 Each measurement is a fresh interpreter. ``cold``: an empty numba cache directory
 (``NUMBA_CACHE_DIR``, so the package's own cache is not touched): the kernel is compiled.
-``cached``: the same directory again: the kernel is loaded from disk. Reported: the numba
-import, the kernel module's import (compile or load), building the first controller of
-``ums2_paper`` (scenario, models, packing) and its first step, and the whole process.
+``cached``: the same directory again: the kernel is loaded from disk. Reported [s]: the
+numba import, the package import (with whatever the plant compiles on import), the
+controller kernel's import (compile or load), building the ``ums2_paper`` experiment
+(scenario, models, packing), its first controller step, a first 10 ms closed-loop run
+(with whatever the plant compiles on first use), and the whole process.
 """
 
 from __future__ import annotations
@@ -25,17 +27,20 @@ import json, time
 t0 = time.perf_counter()
 import numba
 t1 = time.perf_counter()
-import vsc_force.fast.kernels
-t2 = time.perf_counter()
 import vsc_force as vf
 from vsc_force.experiment import build_experiment
-ex = build_experiment(vf.Scenario.load("ums2_paper"))
+t2 = time.perf_counter()
+import vsc_force.fast.kernels
 t3 = time.perf_counter()
-ex.controller.step(0.0, ex.q0, ex.v0, ex.f0)
+ex = build_experiment(vf.Scenario.load("ums2_paper"))
 t4 = time.perf_counter()
+ex.controller.step(0.0, ex.q0, ex.v0, ex.f0)
+t5 = time.perf_counter()
+vf.simulate(ex, duration=0.01, analyse=False)
+t6 = time.perf_counter()
 assert ex.controller.path == "compiled", ex.controller.jit_reason
-print(json.dumps({"numba_import": t1 - t0, "kernel": t2 - t1, "experiment": t3 - t2,
-                  "first_step": t4 - t3}))
+print(json.dumps({"numba_import": t1 - t0, "vsc_force_import": t2 - t1, "kernel": t3 - t2,
+                  "experiment": t4 - t3, "first_step": t5 - t4, "first_run": t6 - t5}))
 """
 
 
@@ -59,11 +64,12 @@ def main() -> None:
         with tempfile.TemporaryDirectory(prefix="vsc-force-numba-") as cache:
             rows["cold"].append(run_child(cache))
             rows["cached"].append(run_child(cache))
-    keys = ("numba_import", "kernel", "experiment", "first_step", "process")
-    print(f"{'':<8}" + "".join(f"{k:>14}" for k in keys) + "   [s, median of "
-          f"{args.repeats}]")
+    keys = ("numba_import", "vsc_force_import", "kernel", "experiment", "first_step",
+            "first_run", "process")
+    print(f"median of {args.repeats} fresh interpreters [s]")
+    print(f"{'':<8}" + "".join(f"{k:>17}" for k in keys))
     for name, runs in rows.items():
-        print(f"{name:<8}" + "".join(f"{statistics.median(r[k] for r in runs):>14.3f}"
+        print(f"{name:<8}" + "".join(f"{statistics.median(r[k] for r in runs):>17.3f}"
                                      for k in keys))
 
 

@@ -423,3 +423,37 @@ def test_matrix_to_rpy_matches_pinocchio():
     for R in rotations:
         kernels.matrix_to_rpy(np.ascontiguousarray(R), out)
         assert np.allclose(out, pin.rpy.matrixToRpy(R), atol=1e-12)
+
+
+@needs_numba
+def test_step_reuses_its_buffers(panda):
+    """Per step only the returned τ is allocated (tracemalloc sees numpy's buffers)."""
+    import tracemalloc
+
+    q0 = panda.configuration({"panda_joint2": 0.3, "panda_joint4": -2.0,
+                              "panda_joint6": 2.2})
+    p = panda.frame_position(q0, "panda_hand_tcp")
+    psi = [PositionCoordinate([1.0, 0, 0]), PositionCoordinate([0, 1.0, 0])] + [
+        RpyCoordinate(a) for a in ("roll", "pitch", "yaw")] + [
+        JointCoordinate("panda_joint3")]
+    coords = ConstraintCoordinates(panda, "panda_hand_tcp", [Sphere(p - [0, 0, 0.3], 0.3)],
+                                   psi)
+    fast, slow = controllers(coords, q0)
+    states = samples(panda, q0, 1, seed=11, n=50)
+
+    def peak(ctrl):
+        for s in states[:5]:
+            ctrl.step(*s)
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+        base = tracemalloc.get_traced_memory()[0]
+        for s in states:
+            ctrl.step(*s)
+        current, top = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        return top - base, current - base
+
+    fast_peak, fast_kept = peak(fast)
+    slow_peak, _ = peak(slow)
+    assert fast_kept <= 256 and fast_peak <= 2048, (fast_peak, fast_kept)
+    assert slow_peak > fast_peak  # the numpy path allocates every intermediate
