@@ -9,12 +9,14 @@ median over the rounds with its spread:
   (``computeAllTerms``, ``computeCoriolisMatrix``, ``computeJointJacobiansTimeVariation``,
   ``updateFramePlacement``, ``getFrameJacobian``, ``getFrameJacobianTimeVariation``);
 - ``floor_min_us``: the three calls the compiled step makes (``crba``,
-  ``computeGeneralizedGravity``, ``computeCoriolisMatrix``: they leave every term the six
-  leave, see :mod:`vsc_force.fast.step`);
+  ``computeGeneralizedGravity``, ``computeCoriolisMatrix``): they leave M, g, C and the
+  world joint Jacobians with their time variation, from which the kernel forms the frame
+  Jacobian and its time variation (see :mod:`vsc_force.fast.step`);
 - ``step_us``: one full :meth:`VscController.step`, ``ratio`` = step / floor and
   ``ratio_min`` = step / floor_min; ``step_numpy_us``: the numpy path of the same step;
 - ``plant_us``: one plant sample (``Plant.advance`` over one sample period, all its RK4
-  substeps), ``plant_ratio`` = plant / (4 x substeps ``pin.aba`` calls);
+  substeps), ``plant_ratio`` = plant / (4 x substeps ``pin.aba`` calls, in the WORLD
+  convention the plant uses, on the same states);
 - ``rtf``: simulated seconds per wall second of the robot's scenario (without the
   viewer and without the a-priori analysis), over its first ``rtf_duration`` seconds.
 
@@ -124,7 +126,8 @@ def chain_free_joints(nv: int) -> tuple[int, ...]:
 
     The others are the redundancy components of Ψ. Two at the base, two in the middle,
     the last two: J_q is then well conditioned at :func:`chain_start` (cond(J_q) ≈ 30,
-    120 and 300 for nv = 8, 16 and 32), unlike the first six (≈ 2e3 for nv = 16).
+    120 and 300 for nv = 8, 16 and 32); with the first six free it is ≈ 2e3 for nv = 16
+    and the closed loop diverges for nv = 32.
     """
     h = nv // 2
     return (1, 2, h + 1, h + 2, nv - 1, nv)
@@ -136,8 +139,9 @@ def chain_scenario(nv: int, folder: Path | str) -> dict:
     The URDF is written to ``folder``. The true plane is tilted 2 deg from the estimate
     and has friction μ = 0.1 (estimate 0); the bounds are given (not computed). Ψ is the
     tip's position along x (nv = 2); x, y and the shoulder j2 (nv = 4); the arm default
-    with the last nv - 6 joints for the redundancy (nv ≥ 6). The tip moves on a circle
-    of 2 cm radius (a 2 cm cosine along x for nv = 2).
+    with every joint but those of :func:`chain_free_joints` as a redundancy component
+    (nv ≥ 6). The tip moves on a circle of 2 cm radius (a 2 cm cosine along x for
+    nv = 2), starting from rest.
     """
     from .robot import Robot
 
@@ -296,10 +300,11 @@ def _block_timer(fn: Callable, args: list[tuple], before: Callable | None = None
 
 
 def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
-    """The timed operations of a case: name -> (run(n) -> seconds, calls per unit).
+    """The timed operations of a case: name -> (run(n) -> seconds for n calls, 1).
 
-    ``calls per unit``: ``aba16`` is timed per ``pin.aba`` call and reported for the
-    4 x substeps calls of one plant sample.
+    The states cycle through the case's recorded closed-loop samples; the controller is
+    reset and the plant's contacts re-activated before each block (outside the timing).
+    ``aba`` is one ``pin.aba`` call; rows report plant / (4 x substeps x aba).
     """
     from .controller import VscController
 
