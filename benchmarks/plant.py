@@ -4,10 +4,9 @@
 stages each), ``plant_ratio`` = plant_us / (4 x substeps ``pin.aba`` calls, the plant's
 WORLD convention, same states). Target: <= 3.
 
-``--profile ROBOT`` runs cProfile over ``--samples`` plant samples of that robot's
-scenario and prints where one sample's time goes: per function (own time) and summed by
-kind (Pinocchio calls, numpy/scipy, the rest of Python). cProfile slows Python-level
-calls more than compiled ones, so the shares of Python overhead are upper bounds.
+``--profile ROBOT`` prints where one plant sample of that robot's scenario goes: the
+sample against the Pinocchio calls of its RK4 stages (the rest is Python and numpy), then
+cProfile's own time per function.
 """
 
 from __future__ import annotations
@@ -15,30 +14,77 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import statistics
 import tempfile
+import time
+
+import pinocchio as pin
 
 from vsc_force.bench import DEFAULT_ROBOTS, load_case, run_bench
 
 
-def _kind(func: tuple) -> str:
-    filename, _, name = func
-    text = f"{filename} {name}"
-    if "pinocchio" in text:
-        return "pinocchio"
-    if "numpy" in text or "scipy" in text or "built-in method numpy" in text:
-        return "numpy/scipy"
-    if filename == "~":
-        return "builtins"
-    return "python"
+def _per_call(fn, args: list[tuple], n: int) -> float:
+    """Median over 7 blocks of the time per call [us]."""
+    calls = [args[k % len(args)] for k in range(n)]
+    times = []
+    for _ in range(7):
+        start = time.perf_counter()
+        for a in calls:
+            fn(*a)
+        times.append((time.perf_counter() - start) / n * 1e6)
+    return statistics.median(times)
 
 
 def profile(robot: str, samples: int, top: int) -> None:
-    """Profile ``samples`` plant samples from the robot's recorded closed-loop states."""
+    """Where one plant sample's time goes, from the robot's recorded closed-loop states.
+
+    First a subtraction: one sample, against the Pinocchio calls its 4 x substeps RK4
+    stages make in contact (``aba`` in the WORLD convention, ``computeMinverse``,
+    ``getFrameJacobian``, ``forwardKinematics`` with q̈, ``updateFramePlacement``,
+    ``getFrameClassicalAcceleration``; docs/plant.md) on a separate ``pin.Data``: the rest
+    is Python and numpy. Then cProfile's own time per function (cProfile does not see
+    Boost.Python or numpy operator calls: they count in the calling function's own time).
+    """
     with tempfile.TemporaryDirectory() as folder:
         case = load_case(robot, folder)
     ex = case.experiment
     plant, sc = ex.plant, ex.scenario
+    stages = 4 * sc.substeps
     args = [(s[0], s[1], s[2], s[4], sc.sample_time, sc.substeps) for s in case.states]
+    model = plant.robot.model
+    data = model.createData()
+    fid = plant.frame_id
+    world, lwa = pin.Convention.WORLD, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def stage_calls(q, v, tau):
+        a = pin.aba(model, data, q, v, tau, world)
+        pin.computeMinverse(model, data)
+        pin.getFrameJacobian(model, data, fid, lwa)
+        pin.forwardKinematics(model, data, q, v, a)
+        pin.updateFramePlacement(model, data, fid)
+        pin.getFrameClassicalAcceleration(model, data, fid, lwa)
+
+    qvt = [(s[1], s[2], s[4]) for s in case.states]
+
+    def advance(*a):
+        plant.advance(*a)
+
+    plant.reset()
+    t_sample = _per_call(advance, args, samples)
+    t_aba = _per_call(lambda q, v, tau: pin.aba(model, data, q, v, tau, world), qvt,
+                      samples * stages)
+    t_stage = _per_call(stage_calls, qvt, samples * stages)
+    path = getattr(plant, "path", "numpy")
+    print(f"{robot} ({sc.name}, nv = {model.nv}, {sc.substeps} substeps = {stages} RK4 "
+          f"stages per sample, plant path {path}):")
+    print(f"  one plant sample                         {t_sample:8.1f} us "
+          f"= {t_sample / (stages * t_aba):5.1f} x {stages} aba")
+    print(f"  {stages} x aba (WORLD)                         {stages * t_aba:8.1f} us "
+          f"({t_aba:.2f} us each)")
+    print(f"  {stages} x the Pinocchio calls of a stage    {stages * t_stage:8.1f} us "
+          f"= {t_stage / t_aba:4.1f} aba each")
+    print(f"  the rest (Python, numpy, bookkeeping)    {t_sample - stages * t_stage:8.1f} us "
+          f"= {(t_sample - stages * t_stage) / stages:.1f} us per stage")
     plant.reset()
     profiler = cProfile.Profile()
     profiler.enable()
@@ -46,16 +92,8 @@ def profile(robot: str, samples: int, top: int) -> None:
         plant.advance(*args[k % len(args)])
     profiler.disable()
     stats = pstats.Stats(profiler)
-    total = sum(v[2] for v in stats.stats.values())
-    by_kind: dict[str, float] = {}
-    for func, (_, _, tottime, _, _) in stats.stats.items():
-        by_kind[_kind(func)] = by_kind.get(_kind(func), 0.0) + tottime
-    print(f"profile of {samples} plant samples of {robot} ({sc.name}, {sc.substeps} substeps, "
-          f"path {getattr(plant, 'path', 'numpy')}): {1e6 * total / samples:.1f} us per "
-          "sample under cProfile")
-    for kind, t in sorted(by_kind.items(), key=lambda x: -x[1]):
-        print(f"  {kind:<12} {100 * t / total:5.1f} %  {1e6 * t / samples:8.1f} us/sample")
-    print(f"top {top} functions by own time (calls per sample, us per sample):")
+    print(f"cProfile, top {top} by own time (calls per sample, us per sample under the "
+          "profiler):")
     rows = sorted(stats.stats.items(), key=lambda x: -x[1][2])[:top]
     for (filename, line, name), (_, ncalls, tottime, _, _) in rows:
         where = name if filename == "~" else f"{filename.split('/')[-1]}:{line} {name}"
@@ -68,7 +106,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--json", help="write the rows as JSON")
     parser.add_argument("--profile", metavar="ROBOT", help="profile this robot's plant")
-    parser.add_argument("--samples", type=int, default=400)
+    parser.add_argument("--samples", type=int, default=300)
     parser.add_argument("--top", type=int, default=25)
     args = parser.parse_args()
     if args.profile:
