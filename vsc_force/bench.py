@@ -17,8 +17,9 @@ median over the rounds with its spread:
 - ``plant_us``: one plant sample (``Plant.advance`` over one sample period, all its RK4
   substeps), ``plant_ratio`` = plant / (4 x substeps ``pin.aba`` calls, in the WORLD
   convention the plant uses, on the same states);
-- ``rtf``: simulated seconds per wall second of the robot's scenario (without the
-  viewer and without the a-priori analysis), over its first ``rtf_duration`` seconds.
+- ``rtf``: simulated seconds per wall second of the robot's scenario run (``simulate``
+  without the viewer and without the a-priori analysis), over its whole duration or its
+  first ``rtf_duration`` seconds.
 
 Robots: the arms run their built-in scenarios (``ums2_paper``, ``ur5_sphere``,
 ``panda_tilted_plane``, ``kinova_plane``); ``chainN`` is a generated serial chain of N
@@ -434,7 +435,7 @@ TIMER_NAMES = ("floor", "floor_min", "step", "step_numpy", "plant", "aba")
 
 
 def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
-            rtf_duration: float = 1.0, rtf_repeats: int = 3,
+            rtf_duration: float | None = None, rtf_repeats: int = 3,
             timers: Sequence[str] = TIMER_NAMES,
             progress: Callable[[str], None] | None = None) -> list[dict]:
     """Time every case, interleaved round by round after one warm-up round.
@@ -443,7 +444,8 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
         cases: The robots (those without an experiment get a row of Nones and the note).
         repeats: Rounds whose medians are reported.
         block: Seconds per timed block (the call count is calibrated in the warm-up).
-        rtf_duration: Simulated seconds of each real-time-factor run [s].
+        rtf_duration: Simulated seconds of each real-time-factor run [s] (default the
+            scenario's duration).
         rtf_repeats: Rounds of the real-time-factor runs (0: no real-time factor).
         timers: Which of :data:`TIMER_NAMES` to time.
         progress: Called with a line of text as rounds finish.
@@ -480,7 +482,7 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
             if c.robot in rtf_note:
                 continue
             ex = c.experiment
-            duration = min(rtf_duration, ex.scenario.duration)
+            duration = _rtf_duration(ex, rtf_duration)
             try:
                 result = simulate(ex, duration=duration, analyse=False)
             except VscForceError as err:
@@ -490,6 +492,11 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
         if progress is not None:
             progress(f"real-time factor round {r + 1}/{rtf_repeats}")
     return [_row(c, samples, rtf, rtf_note, repeats, rtf_duration) for c in cases]
+
+
+def _rtf_duration(experiment, duration: float | None) -> float:
+    total = experiment.scenario.duration
+    return total if duration is None else min(float(duration), total)
 
 
 def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> dict:
@@ -518,7 +525,7 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
         "path": ex.controller.path, "plant_path": getattr(ex.plant, "path", "numpy"),
         "nq": ex.robot.nq, "m": ex.m,
         "spread": spread, "rounds": repeats,
-        "rtf_duration": min(rtf_duration, ex.scenario.duration),
+        "rtf_duration": _rtf_duration(ex, rtf_duration),
         "note": "; ".join(notes),
     }
 
@@ -572,7 +579,7 @@ def fit_line(fit: dict) -> str:
 
 
 def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None = None,
-              repeats: int = 7, *, block: float = 0.02, rtf_duration: float = 1.0,
+              repeats: int = 7, *, block: float = 0.02, rtf_duration: float | None = None,
               rtf_repeats: int = 3, timers: Sequence[str] = TIMER_NAMES,
               out=None) -> BenchResult:
     """``vsc-force bench``: build the robots, measure, print the table, write the JSON.
@@ -582,7 +589,8 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
         json_path: Also write the results there.
         repeats: Timed rounds (after one warm-up round).
         block: Seconds per timed block.
-        rtf_duration: Simulated seconds per real-time-factor run [s].
+        rtf_duration: Simulated seconds per real-time-factor run [s] (default the
+            scenario's duration).
         rtf_repeats: Real-time-factor rounds (0: none).
         timers: Which of :data:`TIMER_NAMES` to time.
         out: Text stream for the table (default stdout); progress goes to stderr.
