@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import dsymm, dsymv
 
+from . import plant_kernel
 from .contact_geometry import ContactGeometry, tangential_velocity
 from .coordinates import ConstraintCoordinates
 from .disturbances import Disturbance
@@ -69,6 +70,9 @@ DEFAULT_MAX_RESIDUAL = 1e-3
 TOUCH_DOWN_TOLERANCE = 1e-9
 """Penetration φ_i [units of φ] that re-imposes a released constraint even if it never
 separated (φ_i < 0) after its lift-off."""
+
+_FAILURES = (SingularJacobian, InvalidSurface, np.linalg.LinAlgError, ZeroDivisionError)
+"""What a substep may raise that :meth:`Plant.advance` reports as SimulationDiverged."""
 
 _PROJECTION_TOL = 1e-12
 _PROJECTION_ACCEPT = 1e-10
@@ -137,9 +141,15 @@ class Plant:
             linearly to zero (``forces.sliding_direction``).
         max_residual: An active |φ_i| above this stops :meth:`advance` with
             :class:`SimulationDiverged` [units of φ].
+        jit: Run :meth:`advance` through the compiled kernel (:mod:`~vsc_force.plant_kernel`,
+            numba): ``None`` (default) when available, ``False`` never, ``True`` always
+            (raise when it is unavailable). Both paths give the same results (to
+            round-off); :attr:`path` says which one runs and :attr:`jit_reason` why not
+            the compiled one.
 
     Raises:
-        InvalidInput: A parameter is out of range or the disturbance has the wrong nv.
+        InvalidInput: A parameter is out of range, the disturbance has the wrong nv, or
+            ``jit=True`` where the compiled kernel is unavailable (the message says why).
         UnknownFrame: The frame does not exist (the message lists the frames).
         InvalidSurface: The surfaces are not 1 to 3 surfaces.
     """
@@ -150,7 +160,7 @@ class Plant:
                  baumgarte_damping: float = DEFAULT_BAUMGARTE_DAMPING,
                  baumgarte_frequency: float = DEFAULT_BAUMGARTE_FREQUENCY,
                  sliding_regularization: float = DEFAULT_SLIDING_REGULARIZATION,
-                 max_residual: float = DEFAULT_MAX_RESIDUAL):
+                 max_residual: float = DEFAULT_MAX_RESIDUAL, jit: bool | None = None):
         if not isinstance(robot, Robot):
             raise InvalidInput(f"robot must be a vsc_force Robot, got {type(robot).__name__}")
         self.robot = robot
@@ -198,7 +208,36 @@ class Plant:
         self._kp = self.baumgarte_frequency ** 2
         self._lower = np.tril_indices(robot.nv, -1)
         self._needs_pdot = bool(self.friction) or not self._geometry.all_planes
+        if jit not in (None, True, False):
+            raise InvalidInput(f"jit must be None, True or False, got {jit!r}")
+        self._kernel, self.jit_reason = self._build_kernel(jit)
+        if jit and self._kernel is None:
+            raise InvalidInput(f"the compiled plant is unavailable: {self.jit_reason}")
         self.reset()
+
+    def _build_kernel(self, jit):
+        """(the compiled kernel, "") or (None, why not)."""
+        if jit is False:
+            return None, "jit=False"
+        ok, reason = plant_kernel.jit_available()
+        if not ok:
+            return None, reason
+        reason = plant_kernel.unsupported(self._model, self.surfaces, self._dist)
+        if reason:
+            return None, reason
+        try:
+            plant_kernel.ensure_compiled()
+            kernel = plant_kernel.PlantKernel(self._model, self._data, self.frame_id,
+                                              list(self.surfaces), self._dist,
+                                              self.unilateral, self._kd, self._kp)
+        except Exception as err:  # any failure leaves the numpy path
+            return None, f"the compiled plant could not be built ({type(err).__name__}: {err})"
+        return kernel, ""
+
+    @property
+    def path(self) -> str:
+        """Which implementation :meth:`advance` runs: ``"compiled"`` or ``"numpy"``."""
+        return "numpy" if self._kernel is None else "compiled"
 
     # ------------------------------------------------------------------ state
     @property
@@ -245,6 +284,8 @@ class Plant:
     def _set_active(self, active: np.ndarray) -> None:
         self._active = active
         self._idx = [int(i) for i in np.flatnonzero(active)]
+        if self._kernel is not None:
+            self._kernel.set_active(self._idx)
 
     # ------------------------------------------------------------------ checks
     def _vector(self, value, name: str, size: int, what: str) -> np.ndarray:
@@ -509,28 +550,20 @@ class Plant:
                 ``max_residual``; carries the time and the last finite state.
         """
         t = _finite_float(t, "t [s]")
+        if self._kernel is not None:
+            return self._advance_compiled(t, q, v, tau, dt, substeps)
         q, v = self._check_state(q, v)
         tau = self._check_tau(tau)
-        dt = _finite_float(dt, "dt [s]")
-        if dt <= 0:
-            raise InvalidInput(f"dt must be > 0 [s], got {dt!r}")
-        if (isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer))
-                or substeps < 1):
-            raise InvalidInput(f"substeps must be an integer >= 1, got {substeps!r}")
-        h = dt / int(substeps)
+        dt, substeps = self._check_step(dt, substeps)
+        h = dt / substeps
         # Overflow is caught by the divergence guard: no numpy warnings on the way.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for k in range(int(substeps)):
                 tk = t + k * h
                 try:
                     q, v = self._substep(tk, q, v, tau, h, dt, substeps)
-                except (SingularJacobian, InvalidSurface, np.linalg.LinAlgError,
-                        ZeroDivisionError) as err:
-                    raise SimulationDiverged(
-                        f"the plant failed at t = {tk:.6g} s: {err}. Likely cause: the "
-                        "robot reached a singular contact configuration, or a step too "
-                        f"large for the dynamics (dt = {dt:g} s, {substeps} substep(s)).",
-                        tk, (tk, q.copy(), v.copy())) from err
+                except _FAILURES as err:
+                    raise self._failed(err, tk, q, v, dt, substeps) from err
             if self._idx:
                 # The returned state is guarded too (substeps check their start states).
                 pin.forwardKinematics(self._model, self._data, q)
@@ -542,6 +575,134 @@ class Plant:
                             f"constraint {i} has |φ| = {abs(phi[i]):.3g} > max_residual = "
                             f"{self.max_residual:g}", t + dt, q, v, dt, substeps)
         return q, v  # fresh arrays: every substep builds new ones
+
+    @staticmethod
+    def _check_step(dt, substeps) -> tuple[float, int]:
+        dt = _finite_float(dt, "dt [s]")
+        if dt <= 0:
+            raise InvalidInput(f"dt must be > 0 [s], got {dt!r}")
+        if (isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer))
+                or substeps < 1):
+            raise InvalidInput(f"substeps must be an integer >= 1, got {substeps!r}")
+        return dt, int(substeps)
+
+    def _advance_compiled(self, t, q, v, tau, dt, substeps):
+        """:meth:`advance` through the compiled kernel (``plant_kernel``).
+
+        Per RK4 stage: ``pin.aba`` (WORLD), ``pin.computeMinverse`` while a constraint is
+        active, and one kernel call; events, touch-downs and errors come back as codes.
+        """
+        K = self._kernel
+        dt, substeps = self._check_step(dt, substeps)
+        h = dt / substeps
+        ptrs = K.ptrs
+        args = (t, h, substeps, self.friction, self.sliding_regularization,
+                self.max_residual)
+        try:
+            code = plant_kernel.begin(ptrs, q, v, tau, *args)
+        except TypeError:  # not float64 vectors: convert them (or raise the usual error)
+            q = np.array(self._array(q, "q", self.nq, "nq"))
+            v = np.array(self._array(v, "v", self.nv, "nv"))
+            tau = np.array(self._array(tau, "tau", self.nv, "nv"))
+            code = plant_kernel.begin(ptrs, q, v, tau, *args)
+        if code >= plant_kernel.DIVERGED:  # a wrong length or a non-finite entry
+            self._check_state(q, v)
+            self._check_tau(tau)
+        model, data, world = self._model, self._data, _WORLD
+        aba, minverse, stage = pin.aba, pin.computeMinverse, plant_kernel.stage
+        qb, vb, tb = K.qb, K.vb, K.tb
+        free = plant_kernel.FREE
+        constrained = code == 0
+        if K.python_disturbance:
+            tau, dist, h2 = K.tau.copy(), self._dist, 0.5 * h
+            for k in range(substeps):
+                tk = t + k * h
+                for ts in (tk, tk + h2, tk + h2, tk + h):
+                    tb[:] = tau - dist(ts)
+                    aba(model, data, qb, vb, tb, world)
+                    if constrained:
+                        minverse(model, data)
+                    code = stage(ptrs)
+                    if code:
+                        if code > free:
+                            code = self._kernel_event(code, h, dt, substeps)
+                        constrained = code == 0
+        else:
+            for _ in range(4 * substeps):
+                aba(model, data, qb, vb, tb, world)
+                if constrained:
+                    minverse(model, data)
+                code = stage(ptrs)
+                if code:
+                    if code > free:
+                        code = self._kernel_event(code, h, dt, substeps)
+                    constrained = code == 0
+        if self._idx:
+            # The returned state is guarded too (substeps check their start states).
+            pin.forwardKinematics(model, data, K.q)
+            code = plant_kernel.guard(ptrs)
+            if code == plant_kernel.DIVERGED:
+                i, phi = K.info()
+                raise self._diverged(
+                    f"constraint {i} has |φ| = {phi:.3g} > max_residual = "
+                    f"{self.max_residual:g}", t + dt, K.q, K.v, dt, substeps)
+            if code:
+                raise InvalidSurface(plant_kernel.FAILURES[code])
+        return K.q.copy(), K.v.copy()
+
+    def _kernel_event(self, code, h, dt, substeps) -> int:
+        """Handle a kernel code above FREE: raise, record lift-offs, check touch-down.
+
+        Returns:
+            The code for the next stage: 0 (constrained) or FREE.
+        """
+        K = self._kernel
+        tk = K.substep_time()
+        if code == plant_kernel.DIVERGED:
+            i, phi = K.info()
+            raise self._diverged(f"constraint {i} has |φ| = {phi:.3g} > max_residual = "
+                                 f"{self.max_residual:g}", tk, K.q, K.v, dt, substeps)
+        if code == plant_kernel.NON_FINITE:
+            raise self._diverged("the state became non-finite", tk, K.q, K.v, dt, substeps)
+        if code in plant_kernel.FAILURES:
+            message = plant_kernel.FAILURES[code]
+            err = (np.linalg.LinAlgError(message) if code == plant_kernel.SINGULAR
+                   else InvalidSurface(message))
+            raise self._failed(err, tk, K.q, K.v, dt, substeps) from err
+        if code & plant_kernel.LIFTED:
+            for i, force in K.lift_offs():
+                self.events.append(ContactEvent(time=tk, kind=LIFT_OFF, constraint=i,
+                                                force=force))
+                self._armed[i] = False
+            mask = np.zeros(self.m, dtype=bool)
+            mask[K.active()] = True
+            self._set_active(mask)
+        if code & plant_kernel.TOUCH:
+            q, v = K.qn.copy(), K.vn.copy()
+            try:
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    q, v = self._touch_down(tk + h, q, v)
+            except _FAILURES as err:
+                raise self._failed(err, tk, K.q, K.v, dt, substeps) from err
+            K.q[:] = K.qb[:] = q
+            K.v[:] = K.vb[:] = v
+        return 0 if self._idx else plant_kernel.FREE
+
+    def _array(self, value, name: str, size: int, what: str) -> np.ndarray:
+        """A float vector of the given length (finiteness is the kernel's check)."""
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return self._vector(value, name, size, what)  # raises
+        if arr.shape != (size,):
+            return self._vector(value, name, size, what)  # raises
+        return arr
+
+    def _failed(self, err, t: float, q, v, dt, substeps) -> SimulationDiverged:
+        return SimulationDiverged(
+            f"the plant failed at t = {t:.6g} s: {err}. Likely cause: the robot reached a "
+            "singular contact configuration, or a step too large for the dynamics (dt = "
+            f"{dt:g} s, {substeps} substep(s)).", t, (t, np.array(q), np.array(v)))
 
     def _diverged(self, what: str, t: float, q, v, dt, substeps) -> SimulationDiverged:
         return SimulationDiverged(
