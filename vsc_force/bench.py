@@ -3,7 +3,8 @@
 ``vsc-force bench`` (and the scripts in ``benchmarks/``) answer one question first: does
 the controller fit a 1 kHz loop with room to spare? Every number is measured in one
 process, the robots interleaved round by round after a warm-up round, and reported as the
-median over the rounds with its spread:
+median over the rounds with its spread (half the interquartile range, relative); a ratio
+is the median of the per-round ratios of two quantities timed in the same round:
 
 - ``floor_us``: the Pinocchio calls one controller step needs, as the issue states them
   (``computeAllTerms``, ``computeCoriolisMatrix``, ``computeJointJacobiansTimeVariation``,
@@ -509,17 +510,31 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
     spread = {name: round(_spread(samples[c.robot, name]), 4) for name in TIMER_NAMES
               if (c.robot, name) in samples}
 
-    def ratio(a, b, times=1):
-        return None if med[a] is None or med[b] is None else med[a] / (times * med[b])
+    def paired(a, b, times=1):
+        """Per-round ratios a / (times b): the rounds are interleaved, so drift cancels."""
+        if (c.robot, a) not in samples or (c.robot, b) not in samples:
+            return None
+        return [x / (times * y) for x, y in zip(samples[c.robot, a], samples[c.robot, b],
+                                                strict=True)]
+
+    def ratio(a, b, times=1, key=None):
+        values = paired(a, b, times)
+        if values is None:
+            return None
+        spread[key or f"{a}/{b}"] = round(_spread(values), 4)
+        return statistics.median(values)
 
     aba_calls = 4 * ex.scenario.substeps
     notes = [x for x in (c.note, rtf_note.get(c.robot, "")) if x]
     return {
         "robot": c.robot, "nv": ex.robot.nv,
-        "floor_us": med["floor"], "step_us": med["step"], "ratio": ratio("step", "floor"),
-        "plant_us": med["plant"], "plant_ratio": ratio("plant", "aba", aba_calls),
+        "floor_us": med["floor"], "step_us": med["step"],
+        "ratio": ratio("step", "floor", key="ratio"),
+        "plant_us": med["plant"],
+        "plant_ratio": ratio("plant", "aba", aba_calls, key="plant_ratio"),
         "rtf": statistics.median(rtf[c.robot]) if rtf.get(c.robot) else None,
-        "floor_min_us": med["floor_min"], "ratio_min": ratio("step", "floor_min"),
+        "floor_min_us": med["floor_min"],
+        "ratio_min": ratio("step", "floor_min", key="ratio_min"),
         "step_numpy_us": med["step_numpy"], "aba_us": med["aba"],
         "aba_calls_per_sample": aba_calls, "scenario": c.scenario,
         "path": ex.controller.path, "plant_path": getattr(ex.plant, "path", "numpy"),
@@ -547,24 +562,31 @@ def _cell(value, fmt: str) -> str:
     return "-" if value is None else format(value, fmt)
 
 
+def _with_spread(value, spread: float | None, fmt: str) -> str:
+    text = _cell(value, fmt)
+    if value is not None and spread is not None:
+        text += f" ±{100 * spread:.0f}%"
+    return text
+
+
 def format_table(rows: Sequence[dict]) -> str:
     """The table of ``vsc-force bench`` (medians; ± is half the interquartile range)."""
-    head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>14}{'ratio':>7}"
+    head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>14}{'ratio':>12}"
             f"{'min_us':>8}{'ratio_min':>10}{'numpy_us':>10}{'plant_us':>10}"
-            f"{'plant_ratio':>12}{'rtf':>7}")
+            f"{'plant_ratio':>16}{'rtf':>7}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r["nv"] is None:
             lines.append(f"{r['robot']:<9}  {r.get('note', '')}")
             continue
-        step = _cell(r["step_us"], ".2f")
-        if "step" in r["spread"]:
-            step += f" ±{100 * r['spread']['step']:.0f}%"
+        sp = r["spread"]
         lines.append(
-            f"{r['robot']:<9}{r['nv']:>4}{_cell(r['floor_us'], '.2f'):>10}{step:>14}"
-            f"{_cell(r['ratio'], '.2f'):>7}{_cell(r['floor_min_us'], '.2f'):>8}"
-            f"{_cell(r['ratio_min'], '.2f'):>10}{_cell(r['step_numpy_us'], '.1f'):>10}"
-            f"{_cell(r['plant_us'], '.1f'):>10}{_cell(r['plant_ratio'], '.1f'):>12}"
+            f"{r['robot']:<9}{r['nv']:>4}{_cell(r['floor_us'], '.2f'):>10}"
+            f"{_with_spread(r['step_us'], sp.get('step'), '.2f'):>14}"
+            f"{_with_spread(r['ratio'], sp.get('ratio'), '.2f'):>12}"
+            f"{_cell(r['floor_min_us'], '.2f'):>8}{_cell(r['ratio_min'], '.2f'):>10}"
+            f"{_cell(r['step_numpy_us'], '.1f'):>10}{_cell(r['plant_us'], '.1f'):>10}"
+            f"{_with_spread(r['plant_ratio'], sp.get('plant_ratio'), '.1f'):>16}"
             f"{_cell(r['rtf'], '.2f'):>7}")
         if r.get("note"):
             lines.append(f"{'':<9}  note: {r['note']}")
