@@ -23,26 +23,29 @@ import pinocchio as pin
 from vsc_force.bench import DEFAULT_ROBOTS, load_case, run_bench
 
 
-def _per_call(fn, args: list[tuple], n: int) -> float:
-    """Median over 7 blocks of the time per call [us]."""
-    calls = [args[k % len(args)] for k in range(n)]
-    times = []
-    for _ in range(7):
-        start = time.perf_counter()
-        for a in calls:
-            fn(*a)
-        times.append((time.perf_counter() - start) / n * 1e6)
-    return statistics.median(times)
+def _interleaved(timed: dict, rounds: int = 9) -> dict[str, float]:
+    """Median time per call [us] of each (fn, args, n), the blocks interleaved by round."""
+    calls = {name: [args[k % len(args)] for k in range(n)]
+             for name, (_, args, n) in timed.items()}
+    times: dict[str, list[float]] = {name: [] for name in timed}
+    for _ in range(rounds):
+        for name, (fn, _, n) in timed.items():
+            start = time.perf_counter()
+            for a in calls[name]:
+                fn(*a)
+            times[name].append((time.perf_counter() - start) / n * 1e6)
+    return {name: statistics.median(t) for name, t in times.items()}
 
 
 def profile(robot: str, samples: int, top: int) -> None:
     """Where one plant sample's time goes, from the robot's recorded closed-loop states.
 
     First a subtraction: one sample, against the Pinocchio calls its 4 x substeps RK4
-    stages make in contact (``aba`` in the WORLD convention, ``computeMinverse``,
-    ``getFrameJacobian``, ``forwardKinematics`` with q̈, ``updateFramePlacement``,
-    ``getFrameClassicalAcceleration``; docs/plant.md) on a separate ``pin.Data``: the rest
-    is Python and numpy. Then cProfile's own time per function (cProfile does not see
+    stages make in contact on a separate ``pin.Data`` (``aba`` in the WORLD convention
+    and ``computeMinverse``; the numpy path also ``getFrameJacobian``,
+    ``forwardKinematics`` with q̈, ``updateFramePlacement`` and
+    ``getFrameClassicalAcceleration``, docs/plant.md): the rest is the kernel, Python and
+    numpy. Then cProfile's own time per function (cProfile does not see
     Boost.Python or numpy operator calls: they count in the calling function's own time).
     """
     with tempfile.TemporaryDirectory() as folder:
@@ -56,13 +59,16 @@ def profile(robot: str, samples: int, top: int) -> None:
     fid = plant.frame_id
     world, lwa = pin.Convention.WORLD, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
+    path = getattr(plant, "path", "numpy")
+
     def stage_calls(q, v, tau):
         a = pin.aba(model, data, q, v, tau, world)
         pin.computeMinverse(model, data)
-        pin.getFrameJacobian(model, data, fid, lwa)
-        pin.forwardKinematics(model, data, q, v, a)
-        pin.updateFramePlacement(model, data, fid)
-        pin.getFrameClassicalAcceleration(model, data, fid, lwa)
+        if path == "numpy":  # the compiled stage reads J, p, p̈ from ABA's buffers
+            pin.getFrameJacobian(model, data, fid, lwa)
+            pin.forwardKinematics(model, data, q, v, a)
+            pin.updateFramePlacement(model, data, fid)
+            pin.getFrameClassicalAcceleration(model, data, fid, lwa)
 
     qvt = [(s[1], s[2], s[4]) for s in case.states]
 
@@ -70,11 +76,12 @@ def profile(robot: str, samples: int, top: int) -> None:
         plant.advance(*a)
 
     plant.reset()
-    t_sample = _per_call(advance, args, samples)
-    t_aba = _per_call(lambda q, v, tau: pin.aba(model, data, q, v, tau, world), qvt,
-                      samples * stages)
-    t_stage = _per_call(stage_calls, qvt, samples * stages)
-    path = getattr(plant, "path", "numpy")
+    med = _interleaved({
+        "sample": (advance, args, samples),
+        "aba": (lambda q, v, tau: pin.aba(model, data, q, v, tau, world), qvt,
+                samples * stages),
+        "stage": (stage_calls, qvt, samples * stages)})
+    t_sample, t_aba, t_stage = med["sample"], med["aba"], med["stage"]
     print(f"{robot} ({sc.name}, nv = {model.nv}, {sc.substeps} substeps = {stages} RK4 "
           f"stages per sample, plant path {path}):")
     print(f"  one plant sample                         {t_sample:8.1f} us "
@@ -83,7 +90,7 @@ def profile(robot: str, samples: int, top: int) -> None:
           f"({t_aba:.2f} us each)")
     print(f"  {stages} x the Pinocchio calls of a stage    {stages * t_stage:8.1f} us "
           f"= {t_stage / t_aba:4.1f} aba each")
-    print(f"  the rest (Python, numpy, bookkeeping)    {t_sample - stages * t_stage:8.1f} us "
+    print(f"  the rest (kernel, Python, numpy)         {t_sample - stages * t_stage:8.1f} us "
           f"= {(t_sample - stages * t_stage) / stages:.1f} us per stage")
     plant.reset()
     profiler = cProfile.Profile()
