@@ -207,7 +207,6 @@ class Plant:
         self._kd = 2.0 * self.baumgarte_damping * self.baumgarte_frequency
         self._kp = self.baumgarte_frequency ** 2
         self._lower = np.tril_indices(robot.nv, -1)
-        self._needs_pdot = bool(self.friction) or not self._geometry.all_planes
         if jit not in (None, True, False):
             raise InvalidInput(f"jit must be None, True or False, got {jit!r}")
         self._kernel, self.jit_reason = self._build_kernel(jit)
@@ -344,7 +343,7 @@ class Plant:
         kin.acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
         kin.v = v
         # ṗ = J v is only needed for friction and curvature (a frictionless plane: Φ̇ = A v).
-        kin.pdot = J @ v if self._needs_pdot else None
+        kin.pdot = J @ v if self.friction or not self._geometry.all_planes else None
         kin.phi, kin.D, kin.w, kin.kappa = self._geometry.evaluate(kin.p, kin.pdot)
         return kin
 

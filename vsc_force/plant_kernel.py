@@ -39,19 +39,16 @@ The compiled functions are cached on disk (``cache=True``) next to this module.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
+import time
 
 import numpy as np
 import pinocchio as pin
 
 from .disturbances import ConstantDisturbance, Disturbance, SineDisturbance
 from .surfaces import Cylinder, Plane, Sphere
-
-try:  # pragma: no cover - depends on the installation
-    import numba as _numba
-except ImportError:  # pragma: no cover - depends on the installation
-    _numba = None
 
 NO_JIT_VARIABLE = "VSC_FORCE_NO_JIT"
 """Environment variable that, set to anything but ``""``, ``"0"``, ``"false"`` or
@@ -69,38 +66,48 @@ def jit_available() -> tuple[bool, str]:
     """(True, "") when the compiled plant can be used, else (False, the reason)."""
     if jit_disabled_by_environment():
         return False, f"{NO_JIT_VARIABLE} is set"
-    if _numba is None:
+    try:
+        found = importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
         return False, 'numba is not installed (pip install "vsc-force[fast]")'
     return True, ""
 
 
-if _numba is not None:  # pragma: no branch - depends on the installation
-    from numba import types as _types
-    from numba.core import cgutils as _cgutils
-    from numba.extending import intrinsic as _intrinsic
+# numba is imported by ensure_compiled() only, so that ``import vsc_force`` stays quick:
+# until then the functions marked @_njit are plain Python and these are placeholders.
+_voidptr = _carray = _farray = None
+_JITTED: dict[str, dict] = {}  # name -> numba.njit options
 
-    @_intrinsic
-    def _voidptr(typingctx, address):
+
+def _njit(fn=None, **options):
+    """Mark a module-level function for compilation by :func:`ensure_compiled`."""
+    if fn is None:
+        return lambda f: _njit(f, **options)
+    _JITTED[fn.__name__] = options
+    return fn
+
+
+def _numba_helpers():
+    """(numba, the int-to-void-pointer intrinsic)."""
+    import numba
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def voidptr(typingctx, address):
         """The integer ``address`` as a void pointer (to view Pinocchio's buffers)."""
-        if not isinstance(address, _types.Integer):
+        if not isinstance(address, types.Integer):
             return None
 
         def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], _cgutils.voidptr_t)
+            return builder.inttoptr(args[0], cgutils.voidptr_t)
 
-        return _types.voidptr(address), codegen
+        return types.voidptr(address), codegen
 
-    _carray, _farray = _numba.carray, _numba.farray
-
-    def _njit(fn=None, **options):
-        if fn is None:
-            return lambda f: _njit(f, **options)
-        return _numba.njit(cache=True, error_model="numpy", nogil=True, **options)(fn)
-else:  # pragma: no cover - depends on the installation
-    _voidptr = _carray = _farray = None
-
-    def _njit(fn=None, **options):
-        return fn if fn is not None else (lambda f: f)
+    return numba, voidptr
 
 
 # ---------------------------------------------------------------------------- layout
@@ -800,24 +807,35 @@ _compiled = False
 
 
 def ensure_compiled() -> float:
-    """Compile (or load from numba's cache) the kernels once per process.
+    """Compile the kernels, or load them from numba's on-disk cache, once per process.
+
+    Imports numba and replaces every function marked @_njit in this module by its
+    numba dispatcher (``cache=True``), then compiles the entry points for the only
+    argument types they take and locks them (other types raise TypeError).
 
     Returns:
         The seconds it took; 0 when they were ready.
 
     Raises:
-        Exception: Whatever numba raises when it cannot compile them.
+        Exception: Whatever numba raises when it cannot compile them (the plant then
+            stays on its numpy path).
     """
-    global _compiled
+    global _compiled, _voidptr, _carray, _farray
     if _compiled:
         return 0.0
-    import time
-
     start = time.perf_counter()
+    numba, voidptr = _numba_helpers()
+    namespace = globals()
+    _voidptr, _carray, _farray = voidptr, numba.carray, numba.farray
+    for name, options in _JITTED.items():
+        fn = namespace[name]
+        fn = getattr(fn, "py_func", fn)
+        namespace[name] = numba.njit(cache=True, error_model="numpy", nogil=True,
+                                     **options)(fn)
     for name, signature in _SIGNATURES.items():
-        dispatcher = globals()[name]
+        dispatcher = namespace[name]
         dispatcher.compile(signature)
-        dispatcher.disable_compile()  # other argument types raise TypeError
+        dispatcher.disable_compile()
     _compiled = True
     return time.perf_counter() - start
 
