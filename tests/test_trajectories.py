@@ -61,3 +61,10 @@ def test_spec_errors():
         trajectory_from_spec({"kind": "constant", "value": [1.0]}, 2)
     with pytest.raises(InvalidInput, match="period"):
         Circle([0, 0], 1.0, 0.0)
+
+
+def test_circle_without_ramp_before_start():
+    traj = Circle([0.0, 0.0], 1.0, 2.0, ramp=0.0)
+    x, dx, _ = traj(-0.5)
+    assert x == pytest.approx([np.cos(-np.pi / 2), np.sin(-np.pi / 2)])
+    assert np.linalg.norm(dx) == pytest.approx(np.pi)

@@ -154,7 +154,7 @@ class Circle(Trajectory):
         w, Tr = 2 * np.pi / self.period, self.ramp
         if t <= 0.0 and Tr > 0.0:
             return self.phase, 0.0, 0.0
-        if t >= Tr:
+        if t >= Tr or Tr == 0.0:
             return self.phase + w * (t - 0.5 * Tr), w, 0.0
         tau = t / Tr
         th = self.phase + w * Tr * (2.5 * tau**4 - 3 * tau**5 + tau**6)

@@ -222,7 +222,7 @@ def trajectory(t, ipar, fpar, rec, x, dx, ddx):
         w = 2 * math.pi / period
         if t <= 0.0 and ramp > 0.0:
             th, dth, ddth = phase, 0.0, 0.0
-        elif t >= ramp:
+        elif t >= ramp or ramp == 0.0:
             th, dth, ddth = phase + w * (t - 0.5 * ramp), w, 0.0
         else:
             tau = t / ramp
