@@ -23,6 +23,11 @@ with τ held constant over a sample period split into substeps. Contacts are uni
 default: a constraint whose λ_i turns negative at the start of a substep is released
 (free motion, ``pin.aba``), and a released constraint whose contact point reaches the
 surface again (φ_i ≥ 0) is re-imposed with a plastic impact. See ``docs/plant.md``.
+
+:meth:`Plant.advance` runs each RK4 stage as ``pin.aba`` (WORLD convention),
+``pin.computeMinverse`` and one call of the compiled kernel of :mod:`.plant_kernel`, which
+reads Pinocchio's buffers in place, when numba is available (``Plant.path``); the numpy
+code of this module is the reference, :meth:`Plant.dynamics` and the fallback.
 """
 
 from __future__ import annotations
