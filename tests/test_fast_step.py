@@ -114,14 +114,17 @@ def case_controllers(request, case, kind_surface, kind, seed):
 
 
 # ---------------------------------------------------------------------------- the arms
+# The UMS-2 has nv = 2: m = 2 would leave no Psi, so that pair is not generated.
+CASE_SURFACES = [(c, s) for c in CASES for s in SURFACE_KINDS
+                 if not (c.planar and s == "two-planes")]
+
+
 @needs_numba
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("surface", SURFACE_KINDS)
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize(("case", "surface"), CASE_SURFACES,
+                         ids=[f"{c.id}-{s}" for c, s in CASE_SURFACES])
 def test_arms_match_the_literal_equations(request, case, surface, kind):
     """UMS-2, Panda, UR5, Kinova; planes, spheres, cylinders, m = 2; all three kinds."""
-    if case.planar and surface == "two-planes":
-        pytest.skip("the UMS-2 has nv = 2: m = 2 leaves no Psi")
     seed = CASES.index(case) * 10 + SURFACE_KINDS.index(surface)
     robot, q0, (fast, slow) = case_controllers(request, case, surface, kind, seed)
     check_against_reference(fast, slow, samples(robot, q0, fast.m, seed))
