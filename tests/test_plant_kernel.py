@@ -19,7 +19,7 @@ import pytest
 
 from vsc_force import plant_kernel
 from vsc_force.disturbances import CallableDisturbance, ConstantDisturbance, SineDisturbance
-from vsc_force.exceptions import InvalidInput, SimulationDiverged
+from vsc_force.exceptions import InvalidInput, SimulationDiverged, VscForceError
 from vsc_force.plant import Plant
 from vsc_force.plant_kernel import NO_JIT_VARIABLE, jit_available
 from vsc_force.robot import Robot
@@ -190,6 +190,48 @@ def test_one_substep_agrees_from_random_states(robots, name):
             (trial, kind, mu, got[1] - expected[1])
         checked += 1
     assert checked >= 30
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova", "ums2"])
+def test_dynamics_agree(robots, name):
+    """Plant.dynamics: every field, with the plant's set (released or not) or a given one."""
+    robot, frame = robots[name], ROBOTS[name][1]
+    rng = np.random.default_rng(zlib.crc32(f"dynamics-{name}".encode()))
+    kinds = ["plane"] if name == "ums2" else ["plane", "sphere", "plane+sphere", "three"]
+    fields = ("a", "lam", "F", "f", "phi", "phi_dot", "phi_ddot")
+    for trial in range(24):
+        kind = kinds[trial % len(kinds)]
+        q = pin.integrate(robot.model, robot.neutral(), 0.5 * rng.normal(size=robot.nv))
+        p = robot.frame_position(q, frame)
+        surfaces = ([Plane(p + np.array([1e-4, 0.0, 0.0]), [1.0, -0.3, 0.0])]
+                    if name == "ums2" else surfaces_through(kind, p + 1e-4 * unit(rng), rng))
+        fast, slow = pair(robot, frame, surfaces, friction=[0.0, 0.5, 1.5][trial % 3],
+                          unilateral=trial % 2 == 0,
+                          disturbance=SineDisturbance(rng.normal(size=robot.nv), 1.0))
+        m = len(surfaces)
+        v = rng.normal(size=robot.nv)
+        tau = rng.normal(scale=20.0, size=robot.nv)
+        T = rng.normal(size=(m, 3))
+        active = None if trial % 4 < 2 else rng.uniform(size=m) < 0.7
+        got = fast.dynamics(0.4, q, v, tau, T=T, active=active)
+        expected = slow.dynamics(0.4, q, v, tau, T=T, active=active)
+        assert np.array_equal(got.active, expected.active)
+        for field in fields:
+            assert close(getattr(got, field), getattr(expected, field)), (trial, field)
+        # The residual is Φ̈ minus its target: round-off of the size of Φ̈'s terms.
+        scale = max(1.0, np.abs(expected.phi_ddot).max(), np.abs(expected.a).max())
+        assert np.abs(got.residual - expected.residual).max() <= TOL * scale
+    # Errors: a rank-deficient D J, a sphere's centre.
+    for surfaces, error in (([Plane(p, [1.0, 0.0, 0.0]), Plane(p, [2.0, 0.0, 0.0])],
+                             "lost rank"),
+                            ([Sphere(p, 0.2)], "not differentiable at the centre")):
+        messages = []
+        for plant in pair(robot, frame, surfaces):
+            with pytest.raises(VscForceError) as err:
+                plant.dynamics(0.0, q, v, tau)
+            messages.append((type(err.value), str(err.value)))
+        assert messages[0] == messages[1] and error in messages[0][1]
 
 
 @needs_numba

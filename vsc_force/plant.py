@@ -480,16 +480,10 @@ class Plant:
                 raise InvalidInput(f"active must be m = {self.m} booleans, got {active!r}")
             resolve = False
         idx = [int(i) for i in np.flatnonzero(mask)]
+        if self._kernel is not None:
+            return self._dynamics_compiled(t, q, v, tau, T, mask, idx, resolve)
         kin = self._kinematics(q, v, self._tau_eff(t, tau), True)
-        if idx:
-            A = kin.D[idx] @ kin.J
-            sv = np.linalg.svd(A, compute_uv=False)
-            scale = float(np.max(kin.w[idx])) * float(np.linalg.norm(kin.J, 2))
-            if not sv[-1] > 1e-9 * scale:
-                raise SingularJacobian(
-                    f"the contact Jacobian D J of constraints {idx} lost rank at q = "
-                    f"{np.round(q, 6).tolist()} (singular values {sv.tolist()})",
-                    float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))
+        self._check_rank(q, kin.D, kin.J, kin.w, idx)
         if resolve:
             idx, (a, lam_k, signs, that) = self._release(kin, idx, t, record=False)
         elif idx:
@@ -524,6 +518,51 @@ class Plant:
                     f"{getattr(out, name).tolist()}); is the contact Jacobian singular?",
                     t, (t, q.copy(), v.copy()))
         return out
+
+    @staticmethod
+    def _check_rank(q, D, J, w, idx) -> None:
+        """Raise SingularJacobian when D J of the constraints idx lost rank."""
+        if not idx:
+            return
+        A = D[idx] @ J
+        sv = np.linalg.svd(A, compute_uv=False)
+        scale = float(np.max(w[idx])) * float(np.linalg.norm(J, 2))
+        if not sv[-1] > 1e-9 * scale:
+            raise SingularJacobian(
+                f"the contact Jacobian D J of constraints {idx} lost rank at q = "
+                f"{np.round(q, 6).tolist()} (singular values {sv.tolist()})",
+                float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"))
+
+    def _dynamics_compiled(self, t, q, v, tau, T, mask, idx, resolve) -> ContactDynamics:
+        """:meth:`dynamics` through the compiled kernel.
+
+        ``pin.aba`` (WORLD), ``pin.computeMinverse`` and ``plant_kernel.evaluate``; the rank
+        check and the messages are the numpy path's.
+        """
+        K = self._kernel
+        pin.aba(self._model, self._data, q, v, self._tau_eff(t, tau), _WORLD)
+        pin.computeMinverse(self._model, self._data)
+        args = (bool(resolve), self.friction, self.sliding_regularization)
+        try:
+            code = plant_kernel.evaluate(K.ptrs, v, mask, *args)
+        except TypeError:  # a strided vector or mask
+            code = plant_kernel.evaluate(K.ptrs, np.ascontiguousarray(v),
+                                         np.ascontiguousarray(mask), *args)
+        if code in (plant_kernel.AT_CENTRE, plant_kernel.ON_AXIS):
+            raise InvalidSurface(plant_kernel.FAILURES[code])
+        if not K.rank_is_clear():  # near a loss of rank: the SVD test decides
+            self._check_rank(q, K.D, K.J, K.w, idx)
+        if code == plant_kernel.SINGULAR:
+            raise np.linalg.LinAlgError(plant_kernel.FAILURES[code])
+        out = {name: x.copy() for name, x in K.outputs.items()}
+        if code == plant_kernel.NON_FINITE:
+            name = plant_kernel.OUTPUT_NAMES[K.info()[0]]
+            raise SimulationDiverged(
+                f"the plant dynamics are not finite at t = {t} ({name} = "
+                f"{out[name].tolist()}); is the contact Jacobian singular?",
+                t, (t, q.copy(), v.copy()))
+        return ContactDynamics(f=None if T is None else T @ out["F"], phi=K.phi.copy(),
+                               active=K.enforced.astype(bool), **out)
 
     # ------------------------------------------------------------------ integration
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,

@@ -123,11 +123,12 @@ _P_J, _P_MINV, _P_DDQ, _P_T, _P_R, _P_OV, _P_OA, _P_FW, _P_IW, _P_NFW, _P_NIW = 
 # segments (integer segments into iw, float segments into fw).
 (_NV, _NQ, _M, _NJ, _NSUP, _UNI, _DIST, _PLANES, _STAGE, _SUB, _NSUB, _NACT, _NEV,
  _INFO) = range(14)
-(_O_JKIND, _O_JQ, _O_JV, _O_SUP, _O_SKIND, _O_ACT, _O_EV, _O_IDX) = range(14, 22)
+(_O_JKIND, _O_JQ, _O_JV, _O_SUP, _O_SKIND, _O_ACT, _O_EV, _O_IDX, _O_DACT) = range(14, 23)
 (_O_Q, _O_V, _O_TAU, _O_QB, _O_VB, _O_TB, _O_QN, _O_VN, _O_AS, _O_V2, _O_V3, _O_V4,
  _O_DQ, _O_J, _O_A, _O_Y, _O_YS, _O_X, _O_TJ, _O_PHI, _O_D, _O_W, _O_KAP, _O_SURF,
- _O_DIST, _O_EVF) = range(22, 48)
-_IW_HEADER = 48
+ _O_DIST, _O_EVF, _O_DA, _O_DLAM, _O_DF, _O_DPHID, _O_DPHIDD, _O_DRES) = range(23, 55)
+_RANK_OK = 55  # evaluate: D J of the given constraints clearly has full rank
+_IW_HEADER = 56
 
 # Float work array (fw): scalars at fixed places, then the segments.
 _KD, _KP, _MU, _VREG, _MAXRES, _T0, _H, _INFOF = range(8)
@@ -634,21 +635,24 @@ def begin(ptrs, q_in, v_in, tau_in, t, h, substeps, mu, v_reg, max_residual):
 
 
 @_njit
-def _release(ptrs, fw, iw, v, a):
-    """Active-set loop of ``Plant._release``: drop the most negative λ_i until λ ≥ 0."""
+def _release(ptrs, fw, iw, idx, k, v, a):
+    """Active-set loop of ``Plant._release`` on the k constraints idx.
+
+    Drops the most negative λ_i until every λ ≥ 0 (idx compacted in place), noting each
+    drop in EV, EVF.
+
+    Returns:
+        (0 or a failure code, the remaining k, the number of drops).
+    """
     m = iw[_M]
-    k = iw[_NACT]
-    act = iw[iw[_O_ACT]:iw[_O_ACT] + m]
-    idx = iw[iw[_O_IDX]:iw[_O_IDX] + m]
     ev = iw[iw[_O_EV]:iw[_O_EV] + m]
     evf = _seg(fw, iw, _O_EVF, m)
     lam = fw[_LAM:_LAM + 3]
-    _copy(act, idx, k)
     nev = 0
     while k > 0:
         code = _solve(ptrs, fw, iw, k, idx, v, a)
         if code:
-            return code
+            return code, k, nev
         j = 0
         if k > 1:  # np.argmin: the first minimum, or the first NaN
             for r in range(1, k):
@@ -666,11 +670,7 @@ def _release(ptrs, fw, iw, v, a):
         k -= 1
     if k == 0:
         _copy(_carray(_voidptr(ptrs[_P_DDQ]), (iw[_NV],), np.float64), a, iw[_NV])
-    if nev:
-        _copy(idx, act, k)
-        iw[_NACT] = k
-    iw[_NEV] = nev
-    return LIFTED if nev else 0
+    return 0, k, nev
 
 
 @_njit
@@ -707,9 +707,16 @@ def stage(ptrs):
                     fw[_INFOF] = abs(phi[i])
                     return DIVERGED
             if iw[_UNI]:
-                flags = _release(ptrs, fw, iw, vb, a)
-                if flags >= DIVERGED:
-                    return flags
+                idx = iw[iw[_O_IDX]:iw[_O_IDX] + m]
+                _copy(act, idx, iw[_NACT])
+                code, k, nev = _release(ptrs, fw, iw, idx, iw[_NACT], vb, a)
+                if code:
+                    return code
+                iw[_NEV] = nev
+                if nev:
+                    _copy(idx, act, k)
+                    iw[_NACT] = k
+                    flags = LIFTED
             else:
                 code = _solve(ptrs, fw, iw, iw[_NACT], act, vb, a)
                 if code:
@@ -769,6 +776,137 @@ def stage(ptrs):
 
 
 @_njit
+def _clear_rank(fw, iw, idx, k):
+    """Whether A = D_I J clearly has full rank: σ_min(A) > 1e-6 max(w_I) ‖J‖_F.
+
+    From the Gram matrix G = A Aᵀ (k ≤ 3): λ_min(G) ≥ det G / (tr G)^(k-1). Where this
+    bound says so, the SVD test of ``Plant._check_rank`` (σ_min > 1e-9 max(w_I) ‖J‖₂)
+    passes too, whatever the round-off of the bound; otherwise plant.py runs that test.
+    """
+    if k == 0:
+        return 1
+    nv, m = iw[_NV], iw[_M]
+    J = _mat(fw, iw[_O_J], 3, nv)
+    A = _mat(fw, iw[_O_A], 3, nv)
+    D = _mat(fw, iw[_O_D], m, 3)
+    w = _seg(fw, iw, _O_W, m)
+    G = _mat(fw, _G, 3, 3)
+    top = 0.0
+    for r in range(k):
+        n = D[idx[r]]
+        top = max(top, w[idx[r]])
+        for c in range(nv):
+            A[r, c] = n[0] * J[0, c] + n[1] * J[1, c] + n[2] * J[2, c]
+    _gram(A, A, k, nv, G)
+    jf = 0.0
+    for r in range(3):
+        jf += _dot(J[r], J[r], nv)
+    tr = 0.0
+    for r in range(k):
+        tr += G[r, r]
+    if k == 1:
+        bound = G[0, 0]
+    elif k == 2:
+        bound = (G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]) / tr
+    else:
+        det = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+               - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
+               + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+        bound = det / (tr * tr)
+    return 1 if bound > 1e-12 * top * top * jf else 0
+
+
+@_njit
+def evaluate(ptrs, v, mask, resolve, mu, v_reg):
+    """``Plant.dynamics`` after ``pin.aba`` (WORLD) and ``computeMinverse`` at (q, v, τ_eff).
+
+    Imposes the constraints of ``mask``, dropping (without events) those whose λ_i would
+    be negative when ``resolve``; writes q̈, λ (m), F, Φ̇, Φ̈, the residual and the
+    enforced set to the DA ... DRES and DACT segments (Φ, D, w and J stay in theirs).
+
+    Returns:
+        0; a failure code; or NON_FINITE with the first non-finite output (0 q̈, 1 λ,
+        2 F, 3 Φ̇, 4 Φ̈, 5 the residual) in iw[_INFO].
+    """
+    fw, iw = _work(ptrs)
+    nv, m = iw[_NV], iw[_M]
+    if v.size != nv or mask.size != m:
+        return BAD_V
+    fw[_MU], fw[_VREG] = mu, v_reg
+    code = _contact(ptrs, fw, iw, v)
+    if code:
+        return code
+    idx = iw[iw[_O_IDX]:iw[_O_IDX] + m]
+    k = 0
+    for i in range(m):
+        if mask[i]:
+            idx[k] = i
+            k += 1
+    iw[_RANK_OK] = _clear_rank(fw, iw, idx, k)
+    a = _seg(fw, iw, _O_DA, nv)
+    a0 = _carray(_voidptr(ptrs[_P_DDQ]), (nv,), np.float64)
+    if resolve:
+        code, k, _ = _release(ptrs, fw, iw, idx, k, v, a)
+    elif k > 0:
+        code = _solve(ptrs, fw, iw, k, idx, v, a)
+    else:
+        _copy(a0, a, nv)
+    if code:
+        return code
+    phi = _seg(fw, iw, _O_PHI, m)
+    D = _mat(fw, iw[_O_D], m, 3)
+    w = _seg(fw, iw, _O_W, m)
+    kappa = _seg(fw, iw, _O_KAP, m)
+    J = _mat(fw, iw[_O_J], 3, nv)
+    pdot, acc = fw[_PDOT:_PDOT + 3], fw[_ACC:_ACC + 3]
+    lam_k, sgn, th = fw[_LAM:_LAM + 3], fw[_SGN:_SGN + 3], fw[_TH:_TH + 3]
+    lam = _seg(fw, iw, _O_DLAM, m)
+    F = _seg(fw, iw, _O_DF, 3)
+    phid = _seg(fw, iw, _O_DPHID, m)
+    phidd = _seg(fw, iw, _O_DPHIDD, m)
+    res = _seg(fw, iw, _O_DRES, m)
+    enforced = iw[iw[_O_DACT]:iw[_O_DACT] + m]
+    for i in range(m):
+        lam[i] = 0.0
+        enforced[i] = 0
+    for j in range(3):
+        F[j] = 0.0
+    for r in range(k):
+        lam[idx[r]] = lam_k[r]
+        enforced[idx[r]] = 1
+    if k > 0:
+        for j in range(3):
+            f = 0.0
+            for r in range(k):
+                f += D[idx[r], j] * lam_k[r]
+            F[j] = f
+        if fw[_MU] != 0.0:
+            c = 0.0
+            for r in range(k):
+                c += (w[idx[r]] * sgn[r]) * lam_k[r]
+            for j in range(3):
+                F[j] = F[j] + fw[_MU] * th[j] * c
+    pddot = fw[_TH:_TH + 3]  # t̂ is no longer needed
+    for r in range(3):
+        f = 0.0
+        for c in range(nv):
+            f += J[r, c] * (a[c] - a0[c])
+        pddot[r] = acc[r] + f
+    kd, kp = fw[_KD], fw[_KP]
+    for i in range(m):
+        phid[i] = _dot3(D[i], pdot)
+        phidd[i] = _dot3(D[i], pddot) + kappa[i]
+        target = -kd * phid[i] - kp * phi[i]
+        res[i] = phidd[i] - target if enforced[i] else 0.0
+    outputs = (a, lam, F, phid, phidd, res)
+    for n in range(6):
+        if not _finite(outputs[n], outputs[n].size):
+            iw[_INFO] = n
+            return NON_FINITE
+    return 0
+
+
+@_njit
 def guard(ptrs):
     """Check |φ_i| ≤ max_residual of the active constraints at the state's kinematics.
 
@@ -790,6 +928,9 @@ def guard(ptrs):
 
 
 # ---------------------------------------------------------------------------- Python side
+OUTPUT_NAMES = ("a", "lam", "F", "phi_dot", "phi_ddot", "residual")
+"""The outputs of evaluate, in the order of its NON_FINITE index."""
+
 FAILURES = {
     AT_CENTRE: "sphere: φ is not differentiable at the centre",
     ON_AXIS: "cylinder: φ is not differentiable on the axis",
@@ -802,6 +943,7 @@ _SIGNATURES = {
              "int64, float64, float64, float64)",
     "stage": "int64(int64[::1])",
     "guard": "int64(int64[::1])",
+    "evaluate": "int64(int64[::1], float64[::1], boolean[::1], boolean, float64, float64)",
 }
 _compiled = False
 
@@ -883,14 +1025,15 @@ class PlantKernel:
             _O_JV: [model.joints[j].idx_v for j in joints],
             _O_SUP: support,
             _O_SKIND: [_surface_kind(s) for s in surfaces],
-            _O_ACT: [0] * m, _O_EV: [0] * m, _O_IDX: [0] * m,
+            _O_ACT: [0] * m, _O_EV: [0] * m, _O_IDX: [0] * m, _O_DACT: [0] * m,
         }
         floats = {
             _O_Q: nq, _O_V: nv, _O_TAU: nv, _O_QB: nq, _O_VB: nv, _O_TB: nv, _O_QN: nq,
             _O_VN: nv, _O_AS: 4 * nv, _O_V2: nv, _O_V3: nv, _O_V4: nv, _O_DQ: nv,
             _O_J: 3 * nv, _O_A: 3 * nv, _O_Y: 3 * nv, _O_YS: 3 * nv, _O_X: nv, _O_TJ: nv,
             _O_PHI: m, _O_D: 3 * m, _O_W: m, _O_KAP: m, _O_SURF: _SURF_STRIDE * m,
-            _O_DIST: 3 * nv, _O_EVF: m,
+            _O_DIST: 3 * nv, _O_EVF: m, _O_DA: nv, _O_DLAM: m, _O_DF: 3, _O_DPHID: m,
+            _O_DPHIDD: m, _O_DRES: m,
         }
         size = _IW_HEADER + sum(len(x) for x in ints.values())
         iw = np.zeros(size, dtype=np.int64)
@@ -946,6 +1089,19 @@ class PlantKernel:
         self.qb, self.vb = self._seg(fw, iw, _O_QB, nq), self._seg(fw, iw, _O_VB, nv)
         self.tb = self._seg(fw, iw, _O_TB, nv)
         self.qn, self.vn = self._seg(fw, iw, _O_QN, nq), self._seg(fw, iw, _O_VN, nv)
+        # What evaluate() leaves (Plant.dynamics).
+        self.phi, self.w = self._seg(fw, iw, _O_PHI, m), self._seg(fw, iw, _O_W, m)
+        self.D = self._seg(fw, iw, _O_D, 3 * m).reshape(m, 3)
+        self.J = self._seg(fw, iw, _O_J, 3 * nv).reshape(3, nv)
+        self.outputs = {name: self._seg(fw, iw, slot, n) for name, slot, n in (
+            ("a", _O_DA, nv), ("lam", _O_DLAM, m), ("F", _O_DF, 3), ("phi_dot", _O_DPHID, m),
+            ("phi_ddot", _O_DPHIDD, m), ("residual", _O_DRES, m))}
+        o = int(iw[_O_DACT])
+        self.enforced = iw[o:o + m]
+
+    def rank_is_clear(self) -> bool:
+        """After evaluate: whether D J of the given constraints clearly has full rank."""
+        return bool(self.iw[_RANK_OK])
 
     @staticmethod
     def _seg(fw, iw, slot, n):
