@@ -5,8 +5,10 @@ compiled one must give the same states, events and errors to round-off. The comp
 tests skip without numba; the fallback tests always run.
 """
 
+import copy
 import math
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -409,6 +411,23 @@ def test_results_are_fresh_arrays_and_plants_share_nothing(robots):
     np.testing.assert_array_equal(va, kept[1])
     np.testing.assert_array_equal(qb, kept[0])
     np.testing.assert_array_equal(vb, kept[1])
+
+
+@needs_numba
+def test_copies_have_their_own_buffers(robots):
+    robot = robots["ums2"]
+    plant = Plant(robot, "tool", [Plane([0, 0, 0], [1.0, -0.3, 0.0])], friction=0.2,
+                  jit=True)
+    q, v, tau = np.array([0.1, 0.03]), np.array([0.2, 0.06]), np.array([196.0, 30.0])
+    expected = plant.advance(0.0, q, v, tau, SAMPLE, 4)
+    for other in (copy.deepcopy(plant), pickle.loads(pickle.dumps(plant))):
+        assert other.path == "compiled"
+        assert not np.any(np.isin(other._kernel.ptrs[:9], plant._kernel.ptrs[:9]))
+        got = other.advance(0.0, q, v, tau, SAMPLE, 4)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+        del other
+    np.testing.assert_array_equal(plant.advance(0.0, q, v, tau, SAMPLE, 4)[1], expected[1])
 
 
 @needs_numba

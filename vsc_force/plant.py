@@ -238,6 +238,21 @@ class Plant:
             return None, f"the compiled plant could not be built ({type(err).__name__}: {err})"
         return kernel, ""
 
+    def __getstate__(self):
+        # The kernel holds addresses into this plant's buffers: a copy (deepcopy, pickle)
+        # builds its own instead of sharing them.
+        state = self.__dict__.copy()
+        state["_kernel"] = self._kernel is not None
+        return state
+
+    def __setstate__(self, state):
+        compiled = state.pop("_kernel")
+        self.__dict__.update(state)
+        self._kernel = None
+        if compiled:
+            self._kernel, self.jit_reason = self._build_kernel(None)
+        self._set_active(self._active)
+
     @property
     def path(self) -> str:
         """Which implementation :meth:`advance` runs: ``"compiled"`` or ``"numpy"``."""
