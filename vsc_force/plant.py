@@ -666,6 +666,8 @@ class Plant:
         if code >= plant_kernel.DIVERGED:  # a wrong length or a non-finite entry
             self._check_state(q, v)
             self._check_tau(tau)
+            raise InvalidInput(f"q, v and tau must be finite vectors of nq = {self.nq}, "
+                               f"nv = {self.nv} and nv numbers")
         model, data, world = self._model, self._data, _WORLD
         aba, minverse, stage = pin.aba, pin.computeMinverse, plant_kernel.stage
         qb, vb, tb = K.qb, K.vb, K.tb
