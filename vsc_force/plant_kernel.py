@@ -166,6 +166,12 @@ _JOINT_KINDS = {
 
 
 # ---------------------------------------------------------------------------- kernels
+# Constants passed to other kernels through these, never as literals: numba would compile
+# the callee once more for each literal value (and for each intermediate type of a
+# variable that starts as a literal), which only lengthens the first compilation.
+_ZERO = np.int64(0)
+_TRUE, _FALSE = np.bool_(True), np.bool_(False)
+
 @_njit(inline="always")
 def _seg(fw, iw, slot, n):
     o = iw[slot]
@@ -346,7 +352,7 @@ def _contact(ptrs, fw, iw, v):
     acc[0] = oa[0] + (ay * p[2] - az * p[1]) + (wy * u2 - wz * u1)
     acc[1] = oa[1] + (az * p[0] - ax * p[2]) + (wz * u0 - wx * u2)
     acc[2] = oa[2] + (ax * p[1] - ay * p[0]) + (wx * u1 - wy * u0)
-    return _geometry(fw, iw, p, pdot, True)
+    return _geometry(fw, iw, p, pdot, _TRUE)
 
 
 @_njit
@@ -648,7 +654,7 @@ def _release(ptrs, fw, iw, idx, k, v, a):
     ev = iw[iw[_O_EV]:iw[_O_EV] + m]
     evf = _seg(fw, iw, _O_EVF, m)
     lam = fw[_LAM:_LAM + 3]
-    nev = 0
+    nev = _ZERO
     while k > 0:
         code = _solve(ptrs, fw, iw, k, idx, v, a)
         if code:
@@ -837,7 +843,7 @@ def evaluate(ptrs, v, mask, resolve, mu, v_reg):
     if code:
         return code
     idx = iw[iw[_O_IDX]:iw[_O_IDX] + m]
-    k = 0
+    k = _ZERO
     for i in range(m):
         if mask[i]:
             idx[k] = i
@@ -915,7 +921,7 @@ def guard(ptrs):
     """
     fw, iw = _work(ptrs)
     p = _frame_position(ptrs, fw)
-    code = _geometry(fw, iw, p, p, False)
+    code = _geometry(fw, iw, p, p, _FALSE)
     if code:
         return code
     phi = _seg(fw, iw, _O_PHI, iw[_M])
