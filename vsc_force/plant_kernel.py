@@ -1069,9 +1069,13 @@ class PlantKernel:
             iw[_DIST] = _DIST_CONSTANT
             dist[0] = disturbance.value
         elif type(disturbance) is SineDisturbance:
-            dist[0], dist[1], dist[2] = (disturbance.amplitude, disturbance._omega,
-                                         disturbance.phase)
-            iw[_DIST] = _DIST_SINE1 if disturbance._scalar else _DIST_SINE
+            # a ∘ sin(ω t + φ) with ω = 2π ν, as SineDisturbance evaluates it; one scalar
+            # sine when ω and φ are shared.
+            omega = 2.0 * math.pi * disturbance.frequency
+            dist[0], dist[1], dist[2] = disturbance.amplitude, omega, disturbance.phase
+            shared = bool(np.all(omega == omega[0]) and np.all(disturbance.phase
+                                                                == disturbance.phase[0]))
+            iw[_DIST] = _DIST_SINE1 if shared else _DIST_SINE
         else:
             iw[_DIST] = _DIST_PYTHON
             self.python_disturbance = True
