@@ -26,8 +26,8 @@ surface again (φ_i ≥ 0) is re-imposed with a plastic impact. See ``docs/plant
 
 :meth:`Plant.advance` runs each RK4 stage as ``pin.aba`` (WORLD convention),
 ``pin.computeMinverse`` and one call of the compiled kernel of :mod:`.plant_kernel`, which
-reads Pinocchio's buffers in place, when numba is available (``Plant.path``); the numpy
-code of this module is the reference, :meth:`Plant.dynamics` and the fallback.
+reads Pinocchio's buffers in place, when numba is available (``Plant.path``), and so does
+:meth:`Plant.dynamics`; the numpy code of this module is the reference and the fallback.
 """
 
 from __future__ import annotations
@@ -146,11 +146,11 @@ class Plant:
             linearly to zero (``forces.sliding_direction``).
         max_residual: An active |φ_i| above this stops :meth:`advance` with
             :class:`SimulationDiverged` [units of φ].
-        jit: Run :meth:`advance` through the compiled kernel (:mod:`~vsc_force.plant_kernel`,
-            numba): ``None`` (default) when available, ``False`` never, ``True`` always
-            (raise when it is unavailable). Both paths give the same results (to
-            round-off); :attr:`path` says which one runs and :attr:`jit_reason` why not
-            the compiled one.
+        jit: Run :meth:`advance` and :meth:`dynamics` through the compiled kernel
+            (:mod:`~vsc_force.plant_kernel`, numba): ``None`` (default) when available,
+            ``False`` never, ``True`` always (raise when it is unavailable). Both paths
+            give the same results (to round-off); :attr:`path` says which one runs and
+            :attr:`jit_reason` why not the compiled one.
 
     Raises:
         InvalidInput: A parameter is out of range, the disturbance has the wrong nv, or
@@ -255,7 +255,7 @@ class Plant:
 
     @property
     def path(self) -> str:
-        """Which implementation :meth:`advance` runs: ``"compiled"`` or ``"numpy"``."""
+        """What :meth:`advance` and :meth:`dynamics` run: ``"compiled"`` or ``"numpy"``."""
         return "numpy" if self._kernel is None else "compiled"
 
     # ------------------------------------------------------------------ state
