@@ -434,7 +434,9 @@ class Robot:
 
 def _load_urdf(path: Path):
     model = pin.buildModelFromUrdf(str(path))
-    package_dirs = [str(path.parent), str(path.parent.parent), str(path.parent.parent.parent)]
+    # package://NAME/... resolves against any folder holding NAME: search every ancestor
+    # of the URDF (e.g. .../share for example-robot-data's own URDF files).
+    package_dirs = [str(d) for d in list(path.resolve().parents)[:8]]
     geometry = []
     for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
         try:
