@@ -36,7 +36,7 @@ from vsc_force import (
 from vsc_force.bench import chain_axes, chain_start, chain_urdf
 from vsc_force.bounds import RobustBounds
 from vsc_force.controller import Gains, VscController, reference_torque
-from vsc_force.fast import NO_JIT_VARIABLE, jit_available
+from vsc_force.jit import NO_JIT_VARIABLE, jit_available
 from vsc_force.trajectories import Circle, Constant, Cosine, MinimumJerk, Table, Trajectory
 
 BOUNDS = RobustBounds(delta_M=2.0, delta_C=0.3, delta_g=5.0, delta_B=0.2, delta_F=3.0,

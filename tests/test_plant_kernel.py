@@ -22,8 +22,8 @@ import pytest
 from vsc_force import plant_kernel
 from vsc_force.disturbances import CallableDisturbance, ConstantDisturbance, SineDisturbance
 from vsc_force.exceptions import InvalidInput, SimulationDiverged, VscForceError
+from vsc_force.jit import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
 from vsc_force.plant import Plant
-from vsc_force.plant_kernel import NO_JIT_VARIABLE, jit_available
 from vsc_force.robot import Robot
 from vsc_force.surfaces import Cylinder, Plane, Sphere
 
@@ -475,7 +475,7 @@ def test_environment_variable_selects_the_numpy_path(robots, monkeypatch):
         Plant(robots["ums2"], "tool", [Plane([0, 0, 0], [1.0, -0.3, 0.0])], jit=True)
     for value in ("0", "false", "no", ""):
         monkeypatch.setenv(NO_JIT_VARIABLE, value)
-        assert not plant_kernel.jit_disabled_by_environment()
+        assert not jit_disabled_by_environment()
 
 
 def test_numba_not_importable_selects_the_numpy_path(robots, monkeypatch):

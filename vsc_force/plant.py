@@ -54,6 +54,7 @@ from .exceptions import (
     SingularJacobian,
 )
 from .forces import DEFAULT_SLIDING_REGULARIZATION
+from .jit import jit_available
 from .robot import Robot
 from .surfaces import Surface, SurfaceStack
 
@@ -223,7 +224,7 @@ class Plant:
         """(the compiled kernel, "") or (None, why not)."""
         if jit is False:
             return None, "jit=False"
-        ok, reason = plant_kernel.jit_available()
+        ok, reason = jit_available()
         if not ok:
             return None, reason
         reason = plant_kernel.unsupported(self._model, self.surfaces, self._dist)

@@ -39,9 +39,7 @@ The compiled functions are cached on disk (``cache=True``) next to this module.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import os
 import time
 
 import numpy as np
@@ -49,31 +47,6 @@ import pinocchio as pin
 
 from .disturbances import ConstantDisturbance, Disturbance, SineDisturbance
 from .surfaces import Cylinder, Plane, Sphere
-
-NO_JIT_VARIABLE = "VSC_FORCE_NO_JIT"
-"""Environment variable that, set to anything but ``""``, ``"0"``, ``"false"`` or
-``"no"``, makes every plant built afterwards use its numpy path (the same variable turns
-off the controller's compiled step)."""
-
-
-def jit_disabled_by_environment() -> bool:
-    """Whether ``VSC_FORCE_NO_JIT`` asks for the numpy path."""
-    value = os.environ.get(NO_JIT_VARIABLE, "").strip().lower()
-    return value not in ("", "0", "false", "no")
-
-
-def jit_available() -> tuple[bool, str]:
-    """(True, "") when the compiled plant can be used, else (False, the reason)."""
-    if jit_disabled_by_environment():
-        return False, f"{NO_JIT_VARIABLE} is set"
-    try:
-        found = importlib.util.find_spec("numba") is not None
-    except (ImportError, ValueError):
-        found = False
-    if not found:
-        return False, 'numba is not installed (pip install "vsc-force[fast]")'
-    return True, ""
-
 
 # numba is imported by ensure_compiled() only, so that ``import vsc_force`` stays quick:
 # until then the functions marked @_njit are plain Python and these are placeholders.

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import warnings
 
-from ._numba import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
+from ..jit import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
 
 __all__ = ["NO_JIT_VARIABLE", "build_fast_step", "jit_available", "jit_disabled_by_environment"]
 
