@@ -18,7 +18,7 @@ from vsc_force import (
 )
 from vsc_force.bounds import RobustBounds
 from vsc_force.controller import Gains, VscController, reference_torque
-from vsc_force.exceptions import AssumptionViolated, InvalidInput
+from vsc_force.exceptions import AssumptionViolated, InvalidInput, SingularJacobian
 from vsc_force.trajectories import Constant, Cosine
 
 BOUNDS = RobustBounds(delta_M=5.49, delta_C=0.3, delta_g=19.6, delta_B=0.232, delta_F=19.6,
@@ -137,3 +137,28 @@ def test_bad_inputs():
     with pytest.raises(InvalidInput, match="kind"):
         VscController(ctrl.coordinates, ctrl.force_selection, ctrl.gains, BOUNDS,
                       ctrl.position_trajectory, ctrl.force_trajectory, kind="pid")
+
+
+@pytest.mark.parametrize("jit", [None, False])
+def test_bad_state_gives_clear_errors_not_nan(jit):
+    base = ums2_controller()
+    ctrl = VscController(base.coordinates, base.force_selection, base.gains, BOUNDS,
+                         base.position_trajectory, base.force_trajectory, jit=jit)
+    q, v, f = np.array([0.1, 0.0]), np.zeros(2), np.array([30.0])
+    with pytest.raises(InvalidInput, match="q must have length nq = 2"):
+        ctrl.step(0.0, np.zeros(3), v, f)
+    with pytest.raises(InvalidInput, match="v must have length nv = 2"):
+        ctrl.step(0.0, q, np.zeros(1), f)
+    with pytest.raises(InvalidInput, match="v must be finite"):
+        ctrl.step(0.0, q, np.array([np.nan, 0.0]), f)
+    with pytest.raises(InvalidInput, match="force reading f must be finite"):
+        ctrl.step(0.0, q, v, np.array([np.inf]))
+    # A Psi along the estimated normal makes J^_q singular: a clear error, not NaN.
+    robot = base.coordinates.robot
+    singular = ConstraintCoordinates(robot, "tool",
+                                     SurfaceStack([Plane([0, 0, 0], [1, 0, 0])]),
+                                     [PositionCoordinate([1, 0, 0])])
+    bad = VscController(singular, base.force_selection, base.gains, BOUNDS,
+                        base.position_trajectory, base.force_trajectory, jit=jit)
+    with pytest.raises(SingularJacobian, match="singular"):
+        bad.step(0.0, q, v, f)

@@ -315,7 +315,7 @@ def test_state_reset_log_and_inputs(ums2):
     assert fast.log is None and not np.any(fast.integral)
     with pytest.raises(InvalidInput, match="m = 1"):
         fast.step(0.0, q, v, np.array([1.0, 2.0]))
-    with pytest.raises(ValueError, match="wrong argument size"):
+    with pytest.raises(InvalidInput, match="q must have length nq = 2"):
         fast.step(0.0, np.zeros(3), v, np.array([1.0]))
     with pytest.raises(AttributeError):
         fast.kind = "nominal"

@@ -39,18 +39,25 @@ and T1 = Ĵ_q⁻ᵀ (Ĵ_qᵀ T1), all from one LU factorization of Ĵ_q. Two imp
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg import LinAlgWarning, lu_factor, lu_solve
 
 from .bounds import RobustBounds
 from .coordinates import ConstraintCoordinates, CoordinateState
 from .exceptions import InvalidInput
 from .forces import ForceSelection
+from .step_checks import raise_bad_state, raise_not_finite
 from .trajectories import Trajectory
 from .transformed import transformed_dynamics
+
+
+def _shape(x) -> tuple:
+    return tuple(np.shape(x))
+
 
 CONTROLLER_KINDS = ("vsc", "nominal", "none")
 
@@ -306,6 +313,8 @@ class VscController:
             InvalidInput: The force reading does not have m components.
             InvalidSurface: The contact point is where an estimated surface is not
                 differentiable (a sphere's centre, a cylinder's axis).
+            InvalidInput: q or v of the wrong length, or a non-finite q, v or f.
+            SingularJacobian: The torque is not finite because Ĵ_q is singular at q.
         """
         fast = self._fast
         if fast is not None:
@@ -313,6 +322,17 @@ class VscController:
                 f = self._force_reading(f)
             return fast(t, q, v, f).copy()
         f = self._force_reading(f)
+        robot = self.coordinates.robot
+        if _shape(q) != (robot.nq,) or _shape(v) != (robot.nv,):
+            raise_bad_state(robot.nq, robot.nv, q, v)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.all(np.isfinite(f))):
+            raise_not_finite(robot.nq, robot.nv, q, v, f)
+        tau = self._numpy_step(t, q, v, f)
+        if not np.all(np.isfinite(tau)) or not np.all(np.isfinite(self._log.s)):
+            raise_not_finite(robot.nq, robot.nv, q, v, f)
+        return tau
+
+    def _numpy_step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
         state = self.coordinates.evaluate(q, v, check=False)
         r_p, r_pd, e_p, e_f, f_d, s, rdot_eq, rddot_eq = self._errors(t, state, f)
         log = ControllerLog(r_p=r_p, r_pd=r_pd, e_p=e_p, e_f=e_f, f_d=f_d, s=s,
@@ -321,9 +341,11 @@ class VscController:
         if self.kind == "none":
             return np.zeros(self.nv)
         terms = state.terms
-        lu = lu_factor(state.Jq)
-        a = lu_solve(lu, rdot_eq)
-        b = lu_solve(lu, rddot_eq - state.dJq @ a)
+        with warnings.catch_warnings():  # a singular J^_q is reported by step()
+            warnings.simplefilter("ignore", LinAlgWarning)
+            lu = lu_factor(state.Jq, check_finite=False)
+        a = lu_solve(lu, rdot_eq, check_finite=False)
+        b = lu_solve(lu, rddot_eq - state.dJq @ a, check_finite=False)
         Dt = state.D.T
         T = self.force_selection.matrix(state.D)
         F_hat = Dt @ np.linalg.solve(T @ Dt, f)
@@ -331,7 +353,7 @@ class VscController:
                 - state.Jq.T @ (self.gains.Ks * s))
         if self.kind == "nominal":
             return tau1
-        T1 = lu_solve(lu, tau1, trans=1)
+        T1 = lu_solve(lu, tau1, trans=1, check_finite=False)
         eps = self.epsilon(rdot_eq, rddot_eq, f, T1)
         log.eps = eps
         return tau1 - eps * (state.Jq.T @ self.switching_unit(s))

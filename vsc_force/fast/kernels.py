@@ -72,7 +72,7 @@ MAX_SLOTS = 4      # the rotation tuple always has this length (one compiled sig
 TRAJ_EXTERNAL, TRAJ_COSINE, TRAJ_CONSTANT, TRAJ_CIRCLE, TRAJ_MINJERK, TRAJ_TABLE = range(6)
 TRAJ_ISTRIDE = 5  # kind, dim, fpar offset, i0, i1 (circle axes; table breakpoints)
 
-STATUS_OK, STATUS_SPHERE_CENTRE, STATUS_CYLINDER_AXIS = 0, 1, 2
+STATUS_OK, STATUS_SPHERE_CENTRE, STATUS_CYLINDER_AXIS, STATUS_NOT_FINITE = 0, 1, 2, 3
 
 # ---------------------------------------------------------------- rows of W
 # Index k of a region; its first row is ipar[ipar[H_ROW_I] + k]. ROW_SIZES gives its row
@@ -520,6 +520,15 @@ STEP_SIGNATURE = types.int64(types.float64, _F1, _F1, _F1, _F2, _F2, _F1, _F2, _
                              types.UniTuple(_F2, MAX_SLOTS), _F1, _I1, _F1, _W)
 
 
+@numba.njit(**_JIT)
+def _finite_status(x, n):
+    """STATUS_OK when x[:n] is finite, else STATUS_NOT_FINITE."""
+    for i in range(n):
+        if not math.isfinite(x[i]):
+            return STATUS_NOT_FINITE
+    return STATUS_OK
+
+
 @numba.njit(STEP_SIGNATURE, **_JIT)
 def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     """One controller sample; τ is left in row R_TAU of W, the log in its rows.
@@ -606,7 +615,7 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     if kind == KIND_NONE:
         for i in range(nv):
             tau[i] = 0.0
-        return STATUS_OK
+        return _finite_status(s, nv)
     # a = J_q⁻¹ ṙ_eq, b = J_q⁻¹ (r̈_eq - J̇_q a) from one LU of J_q.
     LU = W[ipar[rb + R_LU]:ipar[rb + R_LU] + nv]
     piv = W[ipar[rb + R_PIV]]
@@ -666,7 +675,7 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     if kind == KIND_NOMINAL:
         for i in range(nv):
             tau[i] = tau1[i]
-        return STATUS_OK
+        return _finite_status(tau, nv)
     # T1 = J_q⁻ᵀ (J_qᵀ T1), ε (Eq. 25), the boundary layer (Remark 6), τ (Eq. 23).
     T1 = W[ipar[rb + R_T1]]
     for i in range(nv):
@@ -690,4 +699,4 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         for j in range(nv):
             acc -= Jq[j, i] * unit[j]
         tau[i] = acc
-    return STATUS_OK
+    return _finite_status(tau, nv)

@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidSurface
+from ..step_checks import raise_bad_state, raise_not_finite
 from . import kernels as kern
 from .packing import Packed, Unsupported, pack
 
@@ -55,6 +56,7 @@ class FastStep:
         self.packed = packed
         model = controller.coordinates.robot.model
         self._model = model
+        self._robot_nq, self._robot_nv = model.nq, model.nv
         self._data = data = model.createData()
         self._M, self._C, self._g = data.M, data.C, data.g
         self._J, self._dJ = data.J, data.dJ
@@ -119,6 +121,8 @@ class FastStep:
                 x[: traj.dim], dx[: traj.dim], ddx[: traj.dim] = traj(t)
             status = kern.vsc_step(t, q, v, f, self._M, self._C, self._g, self._J, self._dJ,
                                    self._rots, self._trans, self._ipar, self._fpar, self._W)
+        except ValueError as err:
+            raise_bad_state(self._robot_nq, self._robot_nv, q, v, err)
         except TypeError:
             # Lists, integer or strided arrays: Pinocchio or the kernel (compiled for
             # contiguous float64 only) refused them before anything changed. Convert
@@ -130,6 +134,8 @@ class FastStep:
             return self(*converted)
         self.has_run = True
         if status:
+            if status == kern.STATUS_NOT_FINITE:
+                raise_not_finite(self._robot_nq, self._robot_nv, q, v, f)
             raise InvalidSurface(_STATUS_MESSAGES[status])
         return self.tau
 
