@@ -276,3 +276,10 @@ def test_unknown_link_lists_the_links(ums2):
     message = str(err.value)
     assert "'forearm'" in message
     assert "'arm'" in message and "'carriage'" in message
+
+
+def test_terms_with_a_wrong_state_length_names_it(ums2):
+    with pytest.raises(VscForceError, match="q must have length nq = 2"):
+        ums2.terms(np.zeros(3), np.zeros(2), "tool")
+    with pytest.raises(VscForceError, match="v must have length nv = 2"):
+        ums2.terms(np.zeros(2), np.zeros(5), "tool")

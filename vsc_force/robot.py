@@ -317,7 +317,11 @@ class Robot:
         """
         model, data = self.model, self.data
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
-        pin.computeAllTerms(model, data, q, v)
+        try:
+            pin.computeAllTerms(model, data, q, v)
+        except (ValueError, TypeError):
+            self.check_state(np.asarray(q), np.asarray(v))  # names the bad length
+            raise
         pin.computeCoriolisMatrix(model, data, q, v)
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
         pin.updateFramePlacement(model, data, fid)
