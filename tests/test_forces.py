@@ -137,3 +137,11 @@ def test_force_selection_bad_input():
         ForceSelection.along([1.0, 0.0])
     with pytest.raises(InvalidInput, match=r"1 direction.*m = 2"):
         ForceSelection.along([1.0, 0.0, 0.0]).matrix(np.eye(3)[:2])
+
+
+def test_normal_selection_refuses_directions():
+    from vsc_force.exceptions import InvalidInput
+    from vsc_force.forces import ForceSelection
+
+    with pytest.raises(InvalidInput, match="takes no directions"):
+        ForceSelection(kind="normal", directions=((1.0, 0.0, 0.0),))

@@ -96,6 +96,9 @@ class ForceSelection:
         if self.kind not in _FORCE_KINDS:
             raise InvalidInput(f"force selection kind must be one of {list(_FORCE_KINDS)}, "
                                f"got {self.kind!r}")
+        if self.kind == "normal" and self.directions:
+            raise InvalidInput("force selection kind 'normal' takes no directions (it uses "
+                               "the estimated surface normals); use kind 'direction'")
         if self.kind == "direction":
             T = np.array(self.directions, dtype=float)
             if T.ndim == 1:
