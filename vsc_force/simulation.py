@@ -78,7 +78,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
     for k in range(n):
         t = k * Ts
         p = robot.frame_position(q, frame_id)
-        T = selection.matrix(surfaces_hat.jacobian(p))
+        D_hat = surfaces_hat.jacobian(p)
+        T = selection.matrix(D_hat)
         if tau_prev is None:
             f = np.asarray(experiment.f0, dtype=float)
         else:
@@ -102,7 +103,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
         rec["p"][k], rec["F"][k] = p, dyn.F
         rec["phi_hat"][k], rec["eps"][k] = log.phi_hat, log.eps
         # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
-        Dt = surfaces_hat.jacobian(p).T
+        Dt = D_hat.T
         rec["f_d_world"][k] = Dt @ np.linalg.solve(T @ Dt, log.f_d)
         if progress is not None and k % every == 0:
             progress(t, duration)
