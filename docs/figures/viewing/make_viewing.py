@@ -20,6 +20,7 @@ SCENARIOS = ("ums2_paper", "panda_tilted_plane")
 
 
 def main() -> None:
+    """Write the two pages, print their sizes and save the screenshots."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("results/viewing"))
     args = parser.parse_args()
