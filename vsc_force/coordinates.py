@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from .exceptions import InvalidCoordinates, InvalidInput, SingularJacobian
 from .robot import Robot, RobotTerms
+from .specs import check_kind_table
 from .surfaces import SurfaceStack
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -298,21 +299,9 @@ def coordinate_from_spec(spec: Mapping) -> Coordinate:
     Raises:
         InvalidCoordinates: Unknown kind or key (the message lists the valid ones).
     """
-    if not isinstance(spec, Mapping):
-        raise InvalidCoordinates(f"a coordinate must be a table with a 'kind', got {spec!r}")
-    kind = spec.get("kind")
-    if not isinstance(kind, str) or kind not in COORDINATE_KINDS:
-        raise InvalidCoordinates(f"unknown coordinate kind {kind!r}; valid kinds are "
-                                 f"{sorted(COORDINATE_KINDS)}")
-    valid = _COORD_KEYS[kind]
-    for key in spec:
-        if key != "kind" and key not in valid:
-            raise InvalidCoordinates(f"{kind} coordinate: unknown key {key!r}; valid keys "
-                                     f"are {list(valid)}")
-    for key in _COORD_REQUIRED[kind]:
-        if key not in spec:
-            raise InvalidCoordinates(f"{kind} coordinate: missing key {key!r}")
-    return COORDINATE_KINDS[kind](**{k: spec[k] for k in valid if k in spec})
+    kind = check_kind_table(spec, "coordinate", COORDINATE_KINDS, _COORD_KEYS,
+                            _COORD_REQUIRED, InvalidCoordinates)
+    return COORDINATE_KINDS[kind](**{k: spec[k] for k in _COORD_KEYS[kind] if k in spec})
 
 
 COORDINATE_SCALINGS = ("inertia", "none")

@@ -27,6 +27,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from .exceptions import InvalidInput, ScenarioError
+from .specs import check_kind_table
 
 
 def _joint_vector(value, name: str, nv: int, kind: str) -> np.ndarray:
@@ -296,21 +297,8 @@ def disturbance_from_spec(spec: Mapping | None, nv: int) -> Disturbance:
     """
     if spec is None:
         return NoDisturbance(nv)
-    if not isinstance(spec, Mapping):
-        raise ScenarioError(f"a disturbance must be a table with a 'kind', got {spec!r}")
-    kind = spec.get("kind")
-    if kind not in DISTURBANCE_KINDS:
-        raise ScenarioError(f"unknown disturbance kind {kind!r}; valid kinds are "
-                            f"{sorted(DISTURBANCE_KINDS)}")
-    valid = DISTURBANCE_KINDS[kind]
-    for key in spec:
-        if key != "kind" and key not in valid:
-            raise ScenarioError(f"{kind} disturbance: unknown key {key!r}; valid keys are "
-                                f"{list(valid)}")
-    for key in _REQUIRED[kind]:
-        if key not in spec:
-            raise ScenarioError(f"{kind} disturbance: missing key {key!r}; required keys "
-                                f"are {list(_REQUIRED[kind])}")
+    kind = check_kind_table(spec, "disturbance", DISTURBANCE_KINDS, DISTURBANCE_KINDS,
+                            _REQUIRED, ScenarioError)
     try:
         if kind == "none":
             return NoDisturbance(nv)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import InvalidSurface
+from .specs import check_kind_table
 
 _SIDES = ("outside", "inside")
 
@@ -374,21 +375,10 @@ def surface_from_spec(spec: Mapping) -> Surface:
         InvalidSurface: Unknown kind (lists the kinds), missing or unknown keys (lists the
             valid keys), or invalid parameters.
     """
-    if not isinstance(spec, Mapping):
-        raise InvalidSurface(f"a surface must be a table with a 'kind', got {spec!r}")
-    kind = spec.get("kind")
-    if not isinstance(kind, str) or kind not in SURFACE_KINDS:
-        raise InvalidSurface(
-            f"unknown surface kind {kind!r}; valid kinds are {sorted(SURFACE_KINDS)}")
+    kind = check_kind_table(spec, "surface", SURFACE_KINDS,
+                            {k: [*v, *MOTION_KEYS] for k, v in _SURFACE_KEYS.items()},
+                            _REQUIRED_KEYS, InvalidSurface)
     valid = _SURFACE_KEYS[kind]
-    unknown = [k for k in spec if k != "kind" and k not in valid and k not in MOTION_KEYS]
-    if unknown:
-        raise InvalidSurface(f"{kind}: unknown key {unknown[0]!r}; valid keys are "
-                             f"{list(valid) + list(MOTION_KEYS)}")
-    missing = [k for k in _REQUIRED_KEYS[kind] if k not in spec]
-    if missing:
-        raise InvalidSurface(f"{kind}: missing key {missing[0]!r}; required keys are "
-                             f"{list(_REQUIRED_KEYS[kind])}")
     args = {k: spec[k] for k in valid if k in spec}
     return _motion(SURFACE_KINDS[kind](**args), spec)
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import InvalidInput
+from .specs import check_kind_table
 
 
 def _vec(value, name: str, dim: int | None = None) -> np.ndarray:
@@ -291,20 +292,12 @@ def trajectory_from_spec(spec: Mapping, dim: int, name: str = "trajectory",
     Raises:
         InvalidInput: Unknown kind or key, missing key, wrong length.
     """
-    if not isinstance(spec, Mapping):
-        raise InvalidInput(f"{name} must be a table with a 'kind', got {spec!r}")
-    kind = spec.get("kind")
-    if kind not in TRAJECTORY_KINDS:
-        raise InvalidInput(f"{name}: unknown kind {kind!r}; valid kinds are "
-                           f"{sorted(TRAJECTORY_KINDS)}")
-    cls, keys, required = TRAJECTORY_KINDS[kind]
-    for key in spec:
-        if key not in keys and key not in _COMMON_KEYS:
-            raise InvalidInput(f"{name}: unknown key {key!r} for kind {kind!r}; valid keys "
-                               f"are {list(keys) + list(_COMMON_KEYS)}")
-    for key in required:
-        if key not in spec:
-            raise InvalidInput(f"{name}: missing key {key!r} for kind {kind!r}")
+    kind = check_kind_table(
+        spec, name, TRAJECTORY_KINDS,
+        {k: [*entry[1], *(c for c in _COMMON_KEYS if c != "kind")]
+         for k, entry in TRAJECTORY_KINDS.items()},
+        {k: entry[2] for k, entry in TRAJECTORY_KINDS.items()}, InvalidInput)
+    cls, keys, _ = TRAJECTORY_KINDS[kind]
     args = {k: spec[k] for k in keys if k in spec}
     if kind == "csv":
         path = Path(args["path"])
