@@ -573,10 +573,10 @@ def build_experiment(scenario: Scenario) -> Experiment:
 
     traj = data["trajectory"]
     with _context("trajectory.position"):
-        position = trajectory_from_spec(traj["position"], nv - m, "trajectory.position",
+        position = trajectory_from_spec(traj["position"], nv - m, "trajectory",
                                         scenario.base_dir)
     with _context("trajectory.force"):
-        force = trajectory_from_spec(traj["force"], m, "trajectory.force", scenario.base_dir)
+        force = trajectory_from_spec(traj["force"], m, "trajectory", scenario.base_dir)
     if traj["force"].get("origin", "absolute") != "absolute":
         raise ScenarioError("trajectory.force.origin: a force trajectory is absolute [N]; "
                             f"only 'absolute' is valid, got {traj['force'].get('origin')!r}")
