@@ -28,9 +28,9 @@ t0 = time.perf_counter()
 import numba
 t1 = time.perf_counter()
 import vsc_force as vf
-from vsc_force.experiment import build_experiment
+from vsc_force.scenarios.experiment import build_experiment
 t2 = time.perf_counter()
-import vsc_force.fast.kernels
+import vsc_force.kernels.step_kernels
 t3 = time.perf_counter()
 ex = build_experiment(vf.Scenario.load("ums2_paper"))
 t4 = time.perf_counter()

@@ -17,11 +17,11 @@ import pytest
 
 from vsc_force import Plane, Scenario, Sphere, SurfaceStack, build_experiment
 from vsc_force.cli import main
-from vsc_force.coordinates import ConstraintCoordinates, default_coordinates
 from vsc_force.exceptions import InvalidCoordinates, InvalidSurface
-from vsc_force.scenario import builtin_names
-from vsc_force.surfaces import rotation_about, surface_from_spec
-from vsc_force.trajectories import Circle
+from vsc_force.model.coordinates import ConstraintCoordinates, default_coordinates
+from vsc_force.model.surfaces import rotation_about, surface_from_spec
+from vsc_force.model.trajectories import Circle
+from vsc_force.scenarios.schema import builtin_names
 
 ARMS = ("panda_tilted_plane", "ur5_sphere", "kinova_plane", "panda_groove")
 NV = {"panda_tilted_plane": 7, "ur5_sphere": 6, "kinova_plane": 6, "panda_groove": 7}

@@ -15,9 +15,9 @@ from vsc_force import (
     Robot,
     SurfaceStack,
 )
-from vsc_force.bounds import RobustBounds, WorldSample, compute_bounds
+from vsc_force.control.bounds import RobustBounds, WorldSample, compute_bounds
 from vsc_force.exceptions import InvalidInput
-from vsc_force.trajectories import Cosine
+from vsc_force.model.trajectories import Cosine
 
 
 def ums2_coords(robot, alpha):

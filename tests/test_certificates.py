@@ -6,10 +6,14 @@ import numpy as np
 import pytest
 
 from vsc_force import Scenario, build_experiment
-from vsc_force.bounds import BoundsReport, RobustBounds
-from vsc_force.certificates import contact_certificate, error_envelopes, reaching_certificate
-from vsc_force.controller import Gains
-from vsc_force.trajectories import Constant
+from vsc_force.control.bounds import BoundsReport, RobustBounds
+from vsc_force.control.certificates import (
+    contact_certificate,
+    error_envelopes,
+    reaching_certificate,
+)
+from vsc_force.control.controller import Gains
+from vsc_force.model.trajectories import Constant
 
 WELL_MODELLED = [
     "controller.bounds={}", "controller.surfaces.0.normal=[1.0,-0.3,0.0]",

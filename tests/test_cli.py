@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from vsc_force import Scenario, VscForceError, build_experiment
 from vsc_force.cli import main
-from vsc_force.results import ARRAY_KEYS, SUMMARY_KEYS
+from vsc_force.scenarios.results import ARRAY_KEYS, SUMMARY_KEYS
 
 
 def fails(capsys, *argv):

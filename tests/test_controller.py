@@ -16,10 +16,10 @@ from vsc_force import (
     Sphere,
     SurfaceStack,
 )
-from vsc_force.bounds import RobustBounds
-from vsc_force.controller import Gains, VscController, reference_torque
+from vsc_force.control.bounds import RobustBounds
+from vsc_force.control.controller import Gains, VscController, reference_torque
 from vsc_force.exceptions import AssumptionViolated, InvalidInput, SingularJacobian
-from vsc_force.trajectories import Constant, Cosine
+from vsc_force.model.trajectories import Constant, Cosine
 
 BOUNDS = RobustBounds(delta_M=5.49, delta_C=0.3, delta_g=19.6, delta_B=0.232, delta_F=19.6,
                       gamma=0.3)

@@ -25,19 +25,21 @@ from conftest import (
 
 from vsc_force import (
     ConstraintCoordinates,
-    InvalidCoordinates,
-    InvalidInput,
     JointCoordinate,
     Plane,
     PositionCoordinate,
     RpyCoordinate,
-    SingularJacobian,
     SurfaceStack,
+    VscForceError,
+)
+from vsc_force.exceptions import (
+    InvalidCoordinates,
+    InvalidInput,
+    SingularJacobian,
     UnknownFrame,
     UnknownJoint,
-    VscForceError,
-    coordinate_from_spec,
 )
+from vsc_force.model.coordinates import coordinate_from_spec
 
 ALPHAS = (-0.2, 0.0, 0.3)
 

@@ -3,7 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from vsc_force.disturbances import (
+from vsc_force.exceptions import InvalidInput, ScenarioError, VscForceError
+from vsc_force.model.disturbances import (
     CallableDisturbance,
     ConstantDisturbance,
     Disturbance,
@@ -11,7 +12,6 @@ from vsc_force.disturbances import (
     SineDisturbance,
     disturbance_from_spec,
 )
-from vsc_force.exceptions import InvalidInput, ScenarioError, VscForceError
 
 TIMES = np.linspace(-3.0, 7.0, 2001)
 

@@ -1,4 +1,4 @@
-"""The compiled controller step (vsc_force.fast) against the literal Eqs. (21)-(25).
+"""The compiled controller step (vsc_force.kernels) against the literal Eqs. (21)-(25).
 
 Every configuration is run through two controllers built alike, the compiled one and the
 numpy one (``jit=False``), on the same sequence of samples; each torque must match
@@ -23,8 +23,6 @@ from vsc_force import (
     ConstraintCoordinates,
     Cylinder,
     ForceSelection,
-    InvalidInput,
-    InvalidSurface,
     JointCoordinate,
     Plane,
     PositionCoordinate,
@@ -34,10 +32,11 @@ from vsc_force import (
     SurfaceStack,
 )
 from vsc_force.bench import chain_axes, chain_start, chain_urdf
-from vsc_force.bounds import RobustBounds
-from vsc_force.controller import Gains, VscController, reference_torque
-from vsc_force.jit import NO_JIT_VARIABLE, jit_available
-from vsc_force.trajectories import Circle, Constant, Cosine, MinimumJerk, Table, Trajectory
+from vsc_force.control.bounds import RobustBounds
+from vsc_force.control.controller import Gains, VscController, reference_torque
+from vsc_force.exceptions import InvalidInput, InvalidSurface
+from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
+from vsc_force.model.trajectories import Circle, Constant, Cosine, MinimumJerk, Table, Trajectory
 
 BOUNDS = RobustBounds(delta_M=2.0, delta_C=0.3, delta_g=5.0, delta_B=0.2, delta_F=3.0,
                       gamma=0.2)
@@ -236,8 +235,8 @@ class _Ramp(Trajectory):
 
 @needs_numba
 def test_trajectory_kernel_matches_python(stroke_table):
-    from vsc_force.fast import kernels
-    from vsc_force.fast.packing import _Builder, _trajectory
+    from vsc_force.kernels import step_kernels as kernels
+    from vsc_force.kernels.packing import _Builder, _trajectory
 
     trajectories = [
         Cosine([0.1, -0.2], [0.3, 0.1], [1.0, 2.5], [0.0, 0.4]),
@@ -399,7 +398,7 @@ def test_package_imports_and_runs_without_numba():
         sys.modules["numba"] = None
         import numpy as np
         import vsc_force as vf
-        from vsc_force.experiment import build_experiment
+        from vsc_force.scenarios.experiment import build_experiment
         ex = build_experiment(vf.Scenario.load("ums2_paper"))
         assert ex.controller.path == "numpy", ex.controller.jit_reason
         res = vf.simulate(ex, duration=0.01, analyse=False)
@@ -415,7 +414,7 @@ def test_package_imports_and_runs_without_numba():
 
 @needs_numba
 def test_matrix_to_rpy_matches_pinocchio():
-    from vsc_force.fast import kernels
+    from vsc_force.kernels import step_kernels as kernels
 
     rng = np.random.default_rng(0)
     rotations = [pin.rpy.rpyToMatrix(rng.uniform(-4, 4, 3)) for _ in range(500)]

@@ -10,17 +10,13 @@ import numpy as np
 import pytest
 from conftest import ums2_state_on_wall
 
-from vsc_force import (
-    ForceSelection,
-    InvalidInput,
-    Plane,
-    Sphere,
-    SurfaceStack,
-    VscForceError,
+from vsc_force import ForceSelection, Plane, Sphere, SurfaceStack, VscForceError
+from vsc_force.exceptions import InvalidInput
+from vsc_force.model.forces import (
+    DEFAULT_SLIDING_REGULARIZATION,
     interaction_matrix,
     sliding_direction,
 )
-from vsc_force.forces import DEFAULT_SLIDING_REGULARIZATION
 
 ALPHAS = (-0.2, 0.0, 0.3)
 MUS = (0.0, 0.2)
@@ -141,7 +137,7 @@ def test_force_selection_bad_input():
 
 def test_normal_selection_refuses_directions():
     from vsc_force.exceptions import InvalidInput
-    from vsc_force.forces import ForceSelection
+    from vsc_force.model.forces import ForceSelection
 
     with pytest.raises(InvalidInput, match="takes no directions"):
         ForceSelection(kind="normal", directions=((1.0, 0.0, 0.0),))

@@ -82,7 +82,7 @@ def test_reaching_before_bound(reaching):
 
 
 def test_reaching_envelope_holds(reaching):
-    from vsc_force.experiment import build_experiment as build
+    from vsc_force.scenarios.experiment import build_experiment as build
 
     exp = build(Scenario.load("ums2_paper_reaching"))
     cert = exp.check().reaching

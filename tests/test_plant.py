@@ -1,4 +1,4 @@
-"""Tests of the true constrained robot (vsc_force.plant)."""
+"""Tests of the true constrained robot (vsc_force.plant.front)."""
 
 import math
 import zlib
@@ -7,10 +7,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vsc_force.contact_geometry import ContactGeometry, tangential_velocity
-from vsc_force.coordinates import ConstraintCoordinates, JointCoordinate, PositionCoordinate
-from vsc_force.disturbances import ConstantDisturbance, SineDisturbance
-from vsc_force.events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from vsc_force.exceptions import (
     InvalidInput,
     ProjectionFailed,
@@ -18,16 +14,20 @@ from vsc_force.exceptions import (
     UnknownFrame,
     VscForceError,
 )
-from vsc_force.forces import interaction_matrix, sliding_direction
-from vsc_force.plant import (
+from vsc_force.model.coordinates import ConstraintCoordinates, JointCoordinate, PositionCoordinate
+from vsc_force.model.disturbances import ConstantDisturbance, SineDisturbance
+from vsc_force.model.forces import interaction_matrix, sliding_direction
+from vsc_force.model.robot import Robot
+from vsc_force.model.surfaces import Cylinder, Plane, Sphere, SurfaceStack
+from vsc_force.plant.contact_geometry import ContactGeometry, tangential_velocity
+from vsc_force.plant.events import LIFT_OFF, TOUCH_DOWN, ContactEvent
+from vsc_force.plant.front import (
     DEFAULT_BAUMGARTE_DAMPING,
     DEFAULT_BAUMGARTE_FREQUENCY,
     DEFAULT_STEP,
     ContactDynamics,
     Plant,
 )
-from vsc_force.robot import Robot
-from vsc_force.surfaces import Cylinder, Plane, Sphere, SurfaceStack
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 SAMPLE = 0.00125  # the paper's sample time [s]

@@ -1,4 +1,4 @@
-"""The compiled plant (vsc_force.plant_kernel) against the numpy path of vsc_force.plant.
+"""The compiled plant (vsc_force.kernels.plant_stage) against the numpy path (plant.front).
 
 The numpy path is the reference (tests/test_plant.py holds it to the equations); the
 compiled one must give the same states, events and errors to round-off. The compiled
@@ -19,13 +19,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vsc_force import plant_kernel
-from vsc_force.disturbances import CallableDisturbance, ConstantDisturbance, SineDisturbance
 from vsc_force.exceptions import InvalidInput, SimulationDiverged, VscForceError
-from vsc_force.jit import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
-from vsc_force.plant import Plant
-from vsc_force.robot import Robot
-from vsc_force.surfaces import Cylinder, Plane, Sphere
+from vsc_force.kernels import plant_stage as plant_kernel
+from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
+from vsc_force.model.disturbances import CallableDisturbance, ConstantDisturbance, SineDisturbance
+from vsc_force.model.robot import Robot
+from vsc_force.model.surfaces import Cylinder, Plane, Sphere
+from vsc_force.plant.front import Plant
 
 SAMPLE = 0.00125
 TOL = 1e-12
@@ -239,7 +239,7 @@ def test_dynamics_agree(robots, name):
 @needs_numba
 def test_kinematics_match_pinocchio(robots):
     """p, J, p̈_free from the ABA's buffers equal Pinocchio's frame quantities."""
-    from vsc_force.plant_kernel import _ACC, _O_J, _P, _PDOT
+    from vsc_force.kernels.plant_stage import _ACC, _O_J, _P, _PDOT
 
     rng = np.random.default_rng(17)
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -273,7 +273,7 @@ def test_kinematics_match_pinocchio(robots):
 
 @needs_numba
 def test_integration_matches_pin_integrate(robots):
-    from vsc_force.plant_kernel import _integrate
+    from vsc_force.kernels.plant_stage import _integrate
 
     rng = np.random.default_rng(4)
     for name, (_, frame) in ROBOTS.items():
@@ -290,7 +290,7 @@ def test_integration_matches_pin_integrate(robots):
 
 @needs_numba
 def test_dependent_rows_project_like_pinv():
-    from vsc_force.plant_kernel import _tangential
+    from vsc_force.kernels.plant_stage import _tangential
 
     rng = np.random.default_rng(8)
     for _ in range(20):
@@ -492,7 +492,7 @@ def test_package_imports_and_runs_the_plant_without_numba():
         sys.modules["numba"] = None
         import numpy as np
         import vsc_force as vf
-        from vsc_force.plant import Plant
+        from vsc_force.plant.front import Plant
         robot = vf.Robot.load("ums2", gravity=[0, -9.8, 0])
         plant = Plant(robot, "tool", [vf.Plane([0, 0, 0], [1.0, -0.3, 0.0])], friction=0.2)
         assert plant.path == "numpy", plant.jit_reason

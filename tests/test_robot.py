@@ -20,16 +20,9 @@ from conftest import (
     rel_err,
 )
 
-from vsc_force import (
-    InvalidInput,
-    Robot,
-    UnknownFrame,
-    UnknownJoint,
-    UnknownLink,
-    UnknownRobot,
-    VscForceError,
-)
-from vsc_force.robot import robots_dir
+from vsc_force import Robot, VscForceError
+from vsc_force.exceptions import InvalidInput, UnknownFrame, UnknownJoint, UnknownLink, UnknownRobot
+from vsc_force.model.robot import robots_dir
 
 G = 9.8
 M1 = M2 = 10.0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from vsc_force.exceptions import ScenarioError
-from vsc_force.scenario import Scenario, apply_override, builtin_names, parse_value
+from vsc_force.scenarios.schema import Scenario, apply_override, builtin_names, parse_value
 
 
 def test_builtins_load():

@@ -11,15 +11,9 @@ from conftest import rel_err
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vsc_force import (
-    Cylinder,
-    InvalidSurface,
-    Plane,
-    Sphere,
-    SurfaceStack,
-    VscForceError,
-    surface_from_spec,
-)
+from vsc_force import Cylinder, Plane, Sphere, SurfaceStack, VscForceError
+from vsc_force.exceptions import InvalidSurface
+from vsc_force.model.surfaces import surface_from_spec
 
 H = 1e-6
 coordinate = st.floats(-2.0, 2.0, allow_nan=False)

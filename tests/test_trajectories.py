@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vsc_force.exceptions import InvalidInput
-from vsc_force.trajectories import Circle, Constant, Cosine, MinimumJerk, trajectory_from_spec
+from vsc_force.model.trajectories import Circle, Constant, Cosine, MinimumJerk, trajectory_from_spec
 
 CASES = [
     Cosine([0.3, 1.0], [-0.3, 0.2], [np.pi / 2, 2.0], [0.0, 0.4]),

@@ -19,14 +19,9 @@ from conftest import (
     ums2_wall,
 )
 
-from vsc_force import (
-    ConstraintCoordinates,
-    ForceSelection,
-    PositionCoordinate,
-    SurfaceStack,
-    interaction_matrix,
-    transformed_dynamics,
-)
+from vsc_force import ConstraintCoordinates, ForceSelection, PositionCoordinate, SurfaceStack
+from vsc_force.model.forces import interaction_matrix
+from vsc_force.model.transformed import transformed_dynamics
 
 G = 9.8
 ALPHAS = (-0.2, 0.0, 0.3)

@@ -6,9 +6,9 @@ import pytest
 from test_viewer import MESH_COUNT_JS, browser, changed_fraction, needs_chromium  # noqa: F401
 
 from vsc_force.cli import main
-from vsc_force.html_export import page_html
-from vsc_force.results import SimulationResult
-from vsc_force.view import _scene_objects
+from vsc_force.scenarios.results import SimulationResult
+from vsc_force.viewing.html_export import page_html
+from vsc_force.viewing.view import _scene_objects
 
 CASES = {"ums2_paper": ("duration=4.0", 5e6), "panda_tilted_plane": ("duration=1.0", 25e6)}
 

@@ -22,17 +22,17 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from vsc_force.contact_motion import ContactMotion
+from tests.support.headless import CHROMIUM, HeadlessChromium
+from tests.support.viewer_motions import panda_circle, ums2_sliding
 from vsc_force.exceptions import InvalidInput, UnknownFrame, VscForceError
-from vsc_force.headless import CHROMIUM, HeadlessChromium
-from vsc_force.html_export import page_html
-from vsc_force.meshcat_server import LocalMeshcatServer
-from vsc_force.robot import Robot
-from vsc_force.robot_display import MissingMeshWarning, display_geometry
-from vsc_force.scene_shapes import arrow_poses, plane_slab
-from vsc_force.surfaces import Cylinder, Plane, Sphere
-from vsc_force.viewer import play, render_html
-from vsc_force.viewer_demo import panda_circle, ums2_sliding
+from vsc_force.model.robot import Robot
+from vsc_force.model.surfaces import Cylinder, Plane, Sphere
+from vsc_force.viewing.html_export import page_html
+from vsc_force.viewing.meshcat_server import LocalMeshcatServer
+from vsc_force.viewing.motion import ContactMotion
+from vsc_force.viewing.player import play, render_html
+from vsc_force.viewing.robot_geometry import MissingMeshWarning, display_geometry
+from vsc_force.viewing.shapes import arrow_poses, plane_slab
 
 HAS_CHROMIUM = Path(CHROMIUM).is_file()
 needs_chromium = pytest.mark.skipif(not HAS_CHROMIUM,

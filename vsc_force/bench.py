@@ -12,7 +12,7 @@ is the median of the per-round ratios of two quantities timed in the same round:
 - ``floor_min_us``: the three calls the compiled step makes (``crba``,
   ``computeGeneralizedGravity``, ``computeCoriolisMatrix``): they leave M, g, C and the
   world joint Jacobians with their time variation, from which the kernel forms the frame
-  Jacobian and its time variation (see :mod:`vsc_force.fast.step`);
+  Jacobian and its time variation (see :mod:`vsc_force.control.compiled`);
 - ``step_us``: one full :meth:`VscController.step`, ``ratio`` = step / floor and
   ``ratio_min`` = step / floor_min; ``step_numpy_us``: the numpy path of the same step;
 - ``plant_us``: one plant sample (``Plant.advance`` over one sample period, all its RK4
@@ -145,7 +145,7 @@ def chain_scenario(nv: int, folder: Path | str) -> dict:
     (nv ≥ 6). The tip moves on a circle of 2 cm radius (a 2 cm cosine along x for
     nv = 2), starting from rest.
     """
-    from .robot import Robot
+    from .model.robot import Robot
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -225,9 +225,9 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
     Raises:
         InvalidInput: An unknown robot name (the message lists the names).
     """
-    from .experiment import build_experiment
-    from .scenario import Scenario
-    from .simulation import simulate
+    from .scenarios.experiment import build_experiment
+    from .scenarios.schema import Scenario
+    from .scenarios.simulation import simulate
 
     if robot in ARM_SCENARIOS:
         name = ARM_SCENARIOS[robot]
@@ -308,7 +308,7 @@ def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
     reset and the plant's contacts re-activated before each block (outside the timing).
     ``aba`` is one ``pin.aba`` call; rows report plant / (4 x substeps x aba).
     """
-    from .controller import VscController
+    from .control.controller import VscController
 
     ex = case.experiment
     ctrl = ex.controller
@@ -455,7 +455,7 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
         One row per case (None where a quantity was not measured).
     """
     from .exceptions import VscForceError
-    from .simulation import simulate
+    from .scenarios.simulation import simulate
 
     unknown = [t for t in timers if t not in TIMER_NAMES]
     if unknown:

@@ -98,7 +98,7 @@ def print_check(report, name: str, out=None) -> None:
 
 
 def _cmd_list(args) -> int:
-    from .scenario import Scenario, builtin_names
+    from .scenarios.schema import Scenario, builtin_names
 
     for name in builtin_names():
         sc = Scenario.load(name)
@@ -107,8 +107,8 @@ def _cmd_list(args) -> int:
 
 
 def _load(args):
-    from .experiment import build_experiment
-    from .scenario import Scenario
+    from .scenarios.experiment import build_experiment
+    from .scenarios.schema import Scenario
 
     scenario = Scenario.load(args.scenario, args.set or [])
     return scenario, build_experiment(scenario)
@@ -119,7 +119,7 @@ def _cmd_check(args) -> int:
     report = experiment.check()
     print_check(report, scenario.name)
     if args.json:
-        from .results import _json_safe
+        from .scenarios.results import _json_safe
 
         Path(args.json).write_text(json.dumps(_json_safe(report.as_dict()), indent=2) + "\n")
         print(f"wrote {args.json}")
@@ -127,7 +127,7 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .simulation import simulate
+    from .scenarios.simulation import simulate
 
     scenario, experiment = _load(args)
     progress = None if args.quiet else _progress_printer(scenario.name)
@@ -140,14 +140,14 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from .demo import run_demo
+    from .scenarios.demo import run_demo
 
     run_demo(Path(args.out), quiet=args.quiet)
     return 0
 
 
 def _cmd_view(args) -> int:
-    from .view import view_target
+    from .viewing.view import view_target
 
     view_target(args.target, overrides=args.set or [], html=args.html,
                 open_browser=args.open, speed=args.speed)

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vsc_force.experiment import build_experiment
-from vsc_force.scenario import Scenario
-from vsc_force.simulation import simulate
+from vsc_force.scenarios.experiment import build_experiment
+from vsc_force.scenarios.schema import Scenario
+from vsc_force.scenarios.simulation import simulate
 
 SCENARIOS = ("panda_tilted_plane", "ur5_sphere", "kinova_plane", "panda_groove")
 HERE = Path(__file__).resolve().parent

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tests.support.headless import HeadlessChromium
 from vsc_force.cli import main as cli
-from vsc_force.headless import HeadlessChromium
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ("ums2_paper", "panda_tilted_plane")

@@ -1,0 +1,1 @@
+"""Test tooling: headless Chromium, synthetic viewer motions."""

@@ -1,0 +1,149 @@
+"""The compiled controller step: three Pinocchio calls and one numba kernel.
+
+:class:`FastStep` owns its own ``pin.Data`` and reads, through numpy views that eigenpy
+hands out without copying (``data.M``, ``data.C``, ``data.g``, ``data.J``, ``data.dJ``,
+``data.oMi[j].rotation`` and ``.translation``), what
+
+- ``pin.crba`` (M, upper triangle),
+- ``pin.computeGeneralizedGravity`` (g),
+- ``pin.computeCoriolisMatrix`` (C, and on the way the world joint Jacobians J and their
+  time variation J̇, the same arrays ``computeJointJacobiansTimeVariation`` fills)
+
+leave there, and hands them to :func:`vsc_force.fast.kernels.vsc_step` with the packed
+parameters. Per call nothing is allocated but the returned torque's copy (made by the
+controller).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InvalidSurface
+from ..kernels import step_kernels as kern
+from ..kernels.packing import Packed, Unsupported, pack
+from .step_checks import raise_bad_state, raise_not_finite
+
+_STATUS_MESSAGES = {
+    kern.STATUS_SPHERE_CENTRE: "sphere: φ is not differentiable at the centre",
+    kern.STATUS_CYLINDER_AXIS: "cylinder: φ is not differentiable on the axis",
+}
+
+
+def _jacobians_from_coriolis(model: pin.Model) -> bool:
+    """Whether computeCoriolisMatrix leaves the J, J̇ of computeJointJacobiansTimeVariation."""
+    rng = np.random.default_rng(0)
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    v = rng.normal(size=model.nv)
+    d1, d2 = model.createData(), model.createData()
+    pin.computeCoriolisMatrix(model, d1, q, v)
+    pin.computeJointJacobiansTimeVariation(model, d2, q, v)
+    return bool(np.array_equal(d1.J, d2.J) and np.array_equal(d1.dJ, d2.dJ))
+
+
+class FastStep:
+    """One controller's compiled step, with its buffers.
+
+    Args:
+        controller: A :class:`~vsc_force.controller.VscController` (read once).
+
+    Raises:
+        Unsupported: The kernel cannot evaluate this controller (the numpy path can).
+    """
+
+    def __init__(self, controller):
+        packed: Packed = pack(controller)
+        self.packed = packed
+        model = controller.coordinates.robot.model
+        self._model = model
+        self._robot_nq, self._robot_nv = model.nq, model.nv
+        self._data = data = model.createData()
+        self._M, self._C, self._g = data.M, data.C, data.g
+        self._J, self._dJ = data.J, data.dJ
+        joints = packed.slot_joints
+        rotations = [data.oMi[j].rotation for j in joints]
+        rotations += [rotations[0]] * (kern.MAX_SLOTS - len(rotations))
+        self._rots = tuple(rotations)
+        self._trans = data.oMi[joints[0]].translation
+        for name, view in (("M", self._M), ("C", self._C), ("J", self._J), ("dJ", self._dJ),
+                           ("rotation", self._rots[0])):
+            if not (view.flags.f_contiguous and not view.flags.c_contiguous
+                    and view.flags.writeable and view.dtype == np.float64):
+                raise Unsupported(f"data.{name} is not a writeable Fortran-ordered float64 "
+                                  "view (eigenpy layout)")
+        for name, view in (("g", self._g), ("translation", self._trans)):
+            if not (view.flags.c_contiguous and view.dtype == np.float64):
+                raise Unsupported(f"data.{name} is not a contiguous float64 view")
+        # computeJointJacobiansTimeVariation is only called if computeCoriolisMatrix does
+        # not already leave the same J and J̇ (it does in Pinocchio 2.6 to 4).
+        self._extra_jacobians = not _jacobians_from_coriolis(model)
+        self._ipar, self._fpar, self._W = packed.ipar, packed.fpar, packed.W
+        self._external = [(packed.row(row), packed.row(row + 1), packed.row(row + 2), traj)
+                          for row, traj in packed.external]
+        m, nv = controller.m, controller.nv
+        self.m, self.nv = m, nv
+        row = packed.row
+        self.tau = row(kern.R_TAU)[:nv]
+        self.integral = row(kern.R_INT)[:m]
+        self._last_e_f = row(kern.R_LEF)[:m]
+        self._scalars = row(kern.R_SC)
+        r = row(kern.R_R)
+        n = nv - m
+        self._log_views = (r[m:nv], row(kern.R_RPD)[:n], row(kern.R_EP)[:n], row(kern.R_EF)[:m],
+                           row(kern.R_FD)[:m], row(kern.R_S)[:nv], r[:m])
+        self.reset()
+
+    @property
+    def pinocchio_calls(self) -> tuple[str, ...]:
+        """Names of the Pinocchio functions one step calls."""
+        calls = ("crba", "computeGeneralizedGravity", "computeCoriolisMatrix")
+        if self._extra_jacobians:
+            calls += ("computeJointJacobiansTimeVariation",)
+        return calls
+
+    def reset(self) -> None:
+        """Clear ∫e_f, the last sample and the log."""
+        self.integral[:] = 0.0
+        self._last_e_f[:] = 0.0
+        self._scalars[:] = 0.0
+        self.has_run = False
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """τ (a view of the buffer, overwritten by the next call)."""
+        model, data = self._model, self._data
+        try:
+            pin.crba(model, data, q)
+            pin.computeGeneralizedGravity(model, data, q)
+            pin.computeCoriolisMatrix(model, data, q, v)
+            if self._extra_jacobians:
+                pin.computeJointJacobiansTimeVariation(model, data, q, v)
+            for x, dx, ddx, traj in self._external:
+                x[: traj.dim], dx[: traj.dim], ddx[: traj.dim] = traj(t)
+            status = kern.vsc_step(t, q, v, f, self._M, self._C, self._g, self._J, self._dJ,
+                                   self._rots, self._trans, self._ipar, self._fpar, self._W)
+        except ValueError as err:
+            raise_bad_state(self._robot_nq, self._robot_nv, q, v, err)
+        except TypeError:
+            # Lists, integer or strided arrays: Pinocchio or the kernel (compiled for
+            # contiguous float64 only) refused them before anything changed. Convert
+            # once and retry; a second refusal is a genuine error.
+            converted = (float(t), *(np.ascontiguousarray(x, dtype=float).reshape(-1)
+                                     for x in (q, v, f)))
+            if all(a is b for a, b in zip(converted[1:], (q, v, f), strict=True)):
+                raise
+            return self(*converted)
+        self.has_run = True
+        if status:
+            if status == kern.STATUS_NOT_FINITE:
+                raise_not_finite(self._robot_nq, self._robot_nv, q, v, f)
+            raise InvalidSurface(_STATUS_MESSAGES[status])
+        return self.tau
+
+    def log_arrays(self) -> tuple[np.ndarray, ...]:
+        """Copies of (r_p, r_pd, e_p, e_f, f_d, s, phi_hat) of the last call."""
+        return tuple(view.copy() for view in self._log_views)
+
+    @property
+    def eps(self) -> float:
+        """ε of the last call (0 for the nominal and none kinds)."""
+        return float(self._scalars[kern.SC_EPS])

@@ -1,0 +1,1 @@
+"""TOML scenarios: schema, building the experiment, simulation, results, figures, demo."""

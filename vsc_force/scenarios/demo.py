@@ -1,0 +1,82 @@
+"""``vsc-force demo``: the paper's Section 5 reproduced on the UMS-2.
+
+Runs ``ums2_paper`` (zero initial errors), ``ums2_paper_reaching`` (e_p(0) = 0.1 m, first
+force reading 0 N) and the nominal baseline (the same law with ε = 0) on both, writes each
+run's ``summary.json``/``result.npz`` and the equivalents of the paper's Figures 2-10, a
+comparison figure and a table ``table.md``, and prints the table.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .experiment import build_experiment
+from .figures import comparison_figure, run_figures
+from .schema import Scenario
+from .simulation import simulate
+
+RUNS = (
+    ("ums2_paper", "ums2_paper", ()),
+    ("ums2_paper_nominal", "ums2_paper", ("controller.kind=nominal",)),
+    ("ums2_paper_reaching", "ums2_paper_reaching", ()),
+    ("ums2_paper_reaching_nominal", "ums2_paper_reaching", ("controller.kind=nominal",)),
+)
+
+_COLUMNS = (
+    ("run", "{}"), ("controller", "{}"), ("max abs e_p [mm]", "{:.3f}"),
+    ("rms e_p [mm]", "{:.3f}"), ("max abs e_f [N]", "{:.3f}"), ("rms e_f [N]", "{:.3f}"),
+    ("min f [N]", "{:.2f}"), ("contact lost", "{}"), ("reaching [s]", "{}"),
+    ("t_r bound [s]", "{}"),
+)
+
+
+def _row(name: str, summary: dict) -> list[str]:
+    def opt(x):
+        return "-" if x is None else f"{x:.3f}"
+
+    values = [name, summary.get("controller_kind", "vsc"),
+              1e3 * summary["max_abs_position_error"], 1e3 * summary["rms_position_error"],
+              summary["max_abs_force_error"], summary["rms_force_error"],
+              summary["min_force"], str(summary["contact_lost"]).lower(),
+              opt(summary["reaching_time"]), opt(summary["reaching_time_bound"])]
+    return [fmt.format(v) for (_, fmt), v in zip(_COLUMNS, values, strict=True)]
+
+
+def markdown_table(rows: list[list[str]]) -> str:
+    """A Markdown table of demo rows."""
+    head = [c for c, _ in _COLUMNS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def run_demo(out: Path, quiet: bool = False) -> list[dict]:
+    """Run the demo and write everything under ``out``.
+
+    Returns:
+        The summaries, in the order of :data:`RUNS`.
+    """
+    out = Path(out)
+    summaries, rows, results = [], [], {}
+    for name, scenario_name, overrides in RUNS:
+        scenario = Scenario.load(scenario_name, list(overrides))
+        experiment = build_experiment(scenario)
+        if not quiet:
+            print(f"running {name} ...", file=sys.stderr, flush=True)
+        result = simulate(experiment)
+        result.save(out / name)
+        run_figures(result, out / name, title=name)
+        summary = result.summary()
+        summaries.append(summary)
+        rows.append(_row(name, summary))
+        results[name] = result
+    comparison_figure([results["ums2_paper"], results["ums2_paper_nominal"]],
+                      ["VSC", "nominal (ε = 0)"], out / "comparison_ums2_paper.png")
+    comparison_figure([results["ums2_paper_reaching"], results["ums2_paper_reaching_nominal"]],
+                      ["VSC", "nominal (ε = 0)"], out / "comparison_ums2_paper_reaching.png")
+    table = markdown_table(rows)
+    (out / "table.md").write_text(table + "\n")
+    print(table)
+    print(f"\nfigures, summaries and results in {out}/")
+    return summaries

@@ -1,0 +1,132 @@
+"""The closed loop: a discrete-time controller on the continuous plant.
+
+At each sample t_k = k T_s the controller reads q_k, v_k and the force f_k and returns τ_k,
+held constant over [t_k, t_k+1) (zero-order hold) while the plant integrates with RK4 in
+``substeps`` steps. The force reading is, at the first sample, the scenario's
+``initial.force`` (default f_d(0)) and, at sample k > 0, the contact force at t_k under
+the torque held since t_k-1: f_k = T(x_k) F(q_k, v_k, τ_k-1) (the rigid contact force
+depends on the torque instantaneously).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..exceptions import SimulationDiverged
+from .experiment import Experiment
+from .results import SimulationResult
+
+
+def _event_dict(event) -> dict:
+    if dataclasses.is_dataclass(event):
+        out = dataclasses.asdict(event)
+    elif isinstance(event, dict):
+        out = dict(event)
+    else:  # pragma: no cover
+        out = {"description": str(event)}
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in out.items()}
+
+
+def simulate(experiment: Experiment, duration: float | None = None,
+             progress: Callable[[float, float], None] | None = None,
+             analyse: bool = True) -> SimulationResult:
+    """Run the closed loop of an experiment.
+
+    Args:
+        experiment: The built experiment.
+        duration: Simulated time [s]; default the scenario's.
+        progress: Called as progress(t, duration) about every 2 % of the run.
+        analyse: Add the a-priori certificates (``vsc-force check``) to the result.
+
+    Returns:
+        The recorded run.
+
+    Raises:
+        SimulationDiverged: The plant or the controller produced a non-finite value or
+            the plant left its surfaces; the message names the time and a likely cause.
+    """
+    sc = experiment.scenario
+    Ts, substeps = sc.sample_time, sc.substeps
+    duration = sc.duration if duration is None else float(duration)
+    n = int(np.floor(duration / Ts + 1e-9)) + 1
+    plant, ctrl = experiment.plant, experiment.controller
+    robot, coords = experiment.robot, experiment.coordinates
+    m, nv, nq = experiment.m, robot.nv, robot.nq
+    frame_id = coords.frame_id
+    surfaces_hat = ctrl.coordinates.surfaces
+    selection = experiment.force_selection
+
+    rec = {
+        "t": np.empty(n), "q": np.empty((n, nq)), "v": np.empty((n, nv)),
+        "tau": np.empty((n, nv)), "f": np.empty((n, m)), "f_d": np.empty((n, m)),
+        "r_p": np.empty((n, nv - m)), "r_pd": np.empty((n, nv - m)),
+        "e_p": np.empty((n, nv - m)), "e_f": np.empty((n, m)), "s": np.empty((n, nv)),
+        "phi": np.empty((n, m)), "lam": np.empty((n, m)), "p": np.empty((n, 3)),
+        "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)), "eps": np.empty(n),
+        "f_d_world": np.empty((n, 3)), "active": np.empty((n, m), dtype=bool),
+    }
+    plant.reset()
+    ctrl.reset()
+    q, v = experiment.q0.copy(), experiment.v0.copy()
+    tau_prev = None
+    wall = time.perf_counter()
+    every = max(1, n // 50)
+    for k in range(n):
+        t = k * Ts
+        p = robot.frame_position(q, frame_id)
+        D_hat = surfaces_hat.jacobian(p)
+        T = selection.matrix(D_hat)
+        if tau_prev is None:
+            f = np.asarray(experiment.f0, dtype=float)
+        else:
+            dyn = plant.dynamics(t, q, v, tau_prev)
+            f = T @ dyn.F
+        tau = ctrl.step(t, q, v, f)
+        if not np.all(np.isfinite(tau)):
+            raise SimulationDiverged(
+                f"the controller returned a non-finite torque at t = {t:.6g} s; J^_q may be "
+                "singular there (check the estimated surfaces and Psi) or the state diverged",
+                t, (t, q.copy(), v.copy()))
+        dyn = plant.dynamics(t, q, v, tau) if tau_prev is None else dyn
+        log = ctrl.log
+        rec["t"][k] = t
+        rec["q"][k], rec["v"][k], rec["tau"][k] = q, v, tau
+        rec["f"][k], rec["f_d"][k] = f, log.f_d
+        rec["r_p"][k], rec["r_pd"][k], rec["e_p"][k] = log.r_p, log.r_pd, log.e_p
+        rec["e_f"][k], rec["s"][k] = log.e_f, log.s
+        rec["phi"][k], rec["lam"][k] = dyn.phi, dyn.lam
+        rec["active"][k] = dyn.active
+        rec["p"][k], rec["F"][k] = p, dyn.F
+        rec["phi_hat"][k], rec["eps"][k] = log.phi_hat, log.eps
+        # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
+        Dt = D_hat.T
+        rec["f_d_world"][k] = Dt @ np.linalg.solve(T @ Dt, log.f_d)
+        if progress is not None and k % every == 0:
+            progress(t, duration)
+        if k == n - 1:
+            break
+        q, v = plant.advance(t, q, v, tau, Ts, substeps)
+        tau_prev = tau
+    wall = time.perf_counter() - wall
+    if progress is not None:
+        progress(duration, duration)
+    info: dict = {"wall_time": wall}
+    bounds = ctrl.bounds.as_dict()
+    info["bounds"] = bounds
+    if analyse:
+        report = experiment.check()
+        info["reaching_time_bound"] = report.reaching.t_r
+        info["contact_certificate"] = report.contact.as_dict()
+        info["bounds_computed"] = report.bounds_computed.as_dict()
+        info["gamma_ok"] = report.gamma_ok
+    else:
+        info["reaching_time_bound"] = None
+        info["contact_certificate"] = None
+    info["controller_kind"] = ctrl.kind
+    return SimulationResult(arrays=rec, events=[_event_dict(e) for e in plant.events],
+                            scenario=sc.data, info=info,
+                            boundary_layer=ctrl.gains.boundary_layer)

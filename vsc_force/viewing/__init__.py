@@ -1,0 +1,1 @@
+"""meshcat viewing of contact motion: live, or as a standalone HTML page."""
