@@ -5,8 +5,8 @@
 - :func:`panda_circle`: the Panda's ``panda_hand_tcp`` drawing a 5 cm circle on a table,
   pressing 10 N down, with an estimated table tilted by 3 degrees.
 
-Run ``python -m tests.support.viewer_motions OUT_DIR [--png DIR]`` to write both as HTML in
-OUT_DIR, print their sizes, and (with ``--png``, where ``/usr/bin/chromium`` exists)
+Run ``PYTHONPATH=tests python -m support.viewer_motions OUT_DIR [--png DIR]`` to write
+both as HTML in OUT_DIR, print their sizes, and (with ``--png``, where ``/usr/bin/chromium`` exists)
 take the mid-run screenshots used in ``docs/viewing.md``.
 """
 
@@ -163,7 +163,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{html}: {size} bytes ({size / 1e6:.2f} MB), {run.t.size} samples over "
               f"{run.t[-1] - run.t[0]:g} s")
         if args.png:
-            from tests.support.headless import HeadlessChromium
+            from support.headless import HeadlessChromium
 
             args.png.mkdir(parents=True, exist_ok=True)
             png = args.png / f"viewer_{name}.png"

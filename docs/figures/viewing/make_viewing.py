@@ -10,10 +10,13 @@ screenshot of each page with headless Chromium into docs/figures/viewing/NAME.pn
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from tests.support.headless import HeadlessChromium
-from vsc_force.cli import main as cli
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tests"))
+from support.headless import HeadlessChromium  # noqa: E402
+
+from vsc_force.cli import main as cli  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ("ums2_paper", "panda_tilted_plane")

@@ -21,9 +21,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from support.headless import CHROMIUM, HeadlessChromium
+from support.viewer_motions import panda_circle, ums2_sliding
 
-from tests.support.headless import CHROMIUM, HeadlessChromium
-from tests.support.viewer_motions import panda_circle, ums2_sliding
 from vsc_force.exceptions import InvalidInput, UnknownFrame, VscForceError
 from vsc_force.model.robot import Robot
 from vsc_force.model.surfaces import Cylinder, Plane, Sphere
@@ -311,7 +311,7 @@ def test_missing_panda_mesh_is_replaced_by_its_collision_mesh(panda_run, tmp_pat
 
 
 def test_unloadable_urdf_meshes_are_named_and_replaced_by_simple_shapes(tmp_path):
-    urdf = (Path(__file__).resolve().parents[1] / "robots" / "ums2.urdf").read_text()
+    urdf = (Path(__file__).resolve().parents[2] / "robots" / "ums2.urdf").read_text()
     urdf = urdf.replace('<cylinder radius="0.025" length="0.5"/>',
                         '<mesh filename="package://nowhere/arm.stl"/>')
     (tmp_path / "broken.urdf").write_text(urdf)
