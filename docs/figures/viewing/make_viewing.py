@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tests"))
-from support.headless import HeadlessChromium  # noqa: E402
+from support.headless import HeadlessChromium
 
-from vsc_force.cli import main as cli  # noqa: E402
+from vsc_force.cli import main as cli
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ("ums2_paper", "panda_tilted_plane")
