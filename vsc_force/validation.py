@@ -1,12 +1,18 @@
-"""Checking a scenario table that has a ``kind`` (surfaces, coordinates, trajectories, ...).
+"""The package's one set of input checks: numbers, vectors, whole numbers, kind tables.
 
-One place builds the messages, so that every such table refuses bad input the same way:
-the message names the table, the offending kind or key, and lists the valid ones.
+One place builds the messages, so that every check refuses bad input the same way: the
+message names the key or argument, what was given (as plain numbers), and what is valid.
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Collection, Mapping, Sequence
+
+import numpy as np
+
+from .exceptions import InvalidInput
 
 
 def check_kind_table(spec, what: str, kinds: Collection[str],
@@ -40,3 +46,82 @@ def check_kind_table(spec, what: str, kinds: Collection[str],
             raise error(f"{kind} {what}: missing key {key!r}; required keys are "
                         f"{list(required[kind])}")
     return kind
+
+
+def shown(value) -> str:
+    """A value as a message shows it: plain numbers and lists, never ``np.float64(0.0)``."""
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.tolist()
+    return repr(value)
+
+
+def _is_number(value) -> bool:
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_))
+
+
+def real(value, name: str, *, positive: bool = False, nonnegative: bool = False,
+         error: type[Exception] = InvalidInput) -> float:
+    """A finite real number (booleans are refused), optionally > 0 or ≥ 0.
+
+    Args:
+        value: What the user gave.
+        name: The key or argument, as the message names it.
+        positive: Require value > 0.
+        nonnegative: Require value ≥ 0.
+        error: Exception class to raise (a VscForceError subclass).
+
+    Raises:
+        error: Not a number, not finite, or of the wrong sign.
+    """
+    if not _is_number(value):
+        raise error(f"{name} must be a number, got {shown(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise error(f"{name} must be finite, got {x}")
+    if positive and x <= 0.0:
+        raise error(f"{name} must be > 0, got {x:g}")
+    if nonnegative and x < 0.0:
+        raise error(f"{name} must be >= 0, got {x:g}")
+    return x
+
+
+def integer(value, name: str, *, minimum: int | None = None, maximum: int | None = None,
+            error: type[Exception] = InvalidInput) -> int:
+    """A whole number (booleans and floats are refused) within [minimum, maximum]."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise error(f"{name} must be a whole number, got {shown(value)}")
+    n = int(value)
+    if minimum is not None and n < minimum:
+        raise error(f"{name} must be >= {minimum}, got {n}")
+    if maximum is not None and n > maximum:
+        raise error(f"{name} must be <= {maximum}, got {n}")
+    return n
+
+
+def vector(value, name: str, dim: int | None = None, *, positive: bool = False,
+           nonnegative: bool = False, error: type[Exception] = InvalidInput) -> np.ndarray:
+    """A finite 1-D float vector (of length ``dim`` when given); booleans are refused.
+
+    Raises:
+        error: Not a flat list of numbers, the wrong length, not finite, or of the wrong sign.
+    """
+    flags = (isinstance(value, Sequence | np.ndarray)
+             and any(isinstance(x, bool | np.bool_)
+                     for x in np.ravel(np.asarray(value, dtype=object))))
+    if isinstance(value, str | bytes | Mapping) or flags:
+        raise error(f"{name} must be a list of numbers, got {shown(value)}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a list of numbers, got {shown(value)}") from None
+    if arr.ndim != 1:
+        raise error(f"{name} must be a flat list of numbers, got shape {arr.shape}")
+    if dim is not None and arr.shape != (dim,):
+        raise error(f"{name} must have length {dim}, got length {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{name} must be finite, got {arr.tolist()}")
+    if positive and np.any(arr <= 0.0):
+        raise error(f"{name} must be > 0 in every entry, got {arr.tolist()}")
+    if nonnegative and np.any(arr < 0.0):
+        raise error(f"{name} must be >= 0 in every entry, got {arr.tolist()}")
+    return arr
