@@ -9,8 +9,8 @@ hands out without copying (``data.M``, ``data.C``, ``data.g``, ``data.J``, ``dat
 - ``pin.computeCoriolisMatrix`` (C, and on the way the world joint Jacobians J and their
   time variation J̇, the same arrays ``computeJointJacobiansTimeVariation`` fills)
 
-leave there, and hands them to :func:`vsc_force.fast.kernels.vsc_step` with the packed
-parameters. Per call nothing is allocated but the returned torque's copy (made by the
+leave there, and hands them to :func:`vsc_force.kernels.step_kernels.vsc_step` with the
+packed parameters. Per call nothing is allocated but the returned torque's copy (made by the
 controller).
 """
 
@@ -21,13 +21,11 @@ import pinocchio as pin
 
 from ..exceptions import InvalidSurface
 from ..kernels import step_kernels as kern
+from ..kernels.layout import SURFACE_FAILURES
 from ..kernels.packing import Packed, Unsupported, pack
 from .step_checks import raise_bad_state, raise_not_finite
 
-_STATUS_MESSAGES = {
-    kern.STATUS_SPHERE_CENTRE: "sphere: φ is not differentiable at the centre",
-    kern.STATUS_CYLINDER_AXIS: "cylinder: φ is not differentiable on the axis",
-}
+kern.ensure_compiled()
 
 
 def _jacobians_from_coriolis(model: pin.Model) -> bool:
@@ -78,8 +76,8 @@ class FastStep:
         # not already leave the same J and J̇ (it does in Pinocchio 2.6 to 4).
         self._extra_jacobians = not _jacobians_from_coriolis(model)
         self._ipar, self._fpar, self._W = packed.ipar, packed.fpar, packed.W
-        self._external = [(packed.row(row), packed.row(row + 1), packed.row(row + 2), traj)
-                          for row, traj in packed.external]
+        self._external = [(*(packed.row(r) for r in rows), traj)
+                          for rows, traj in packed.external]
         m, nv = controller.m, controller.nv
         self.m, self.nv = m, nv
         row = packed.row
@@ -136,7 +134,7 @@ class FastStep:
         if status:
             if status == kern.STATUS_NOT_FINITE:
                 raise_not_finite(self._robot_nq, self._robot_nv, q, v, f)
-            raise InvalidSurface(_STATUS_MESSAGES[status])
+            raise InvalidSurface(SURFACE_FAILURES[status])
         return self.tau
 
     def log_arrays(self) -> tuple[np.ndarray, ...]:

@@ -4,13 +4,18 @@
 or with the environment variable ``VSC_FORCE_NO_JIT=1``, every controller uses the numpy
 path of :meth:`vsc_force.controller.VscController.step` and every plant the numpy path
 of :class:`vsc_force.plant.Plant`. numba is imported only when a controller or a plant
-asks, so that ``import vsc_force`` stays quick.
+asks, so that ``import vsc_force`` stays quick (:class:`LazyKernels`), and its on-disk
+cache is keyed by a hash of the shared kernel sources (:func:`kernel_cache_dir`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import os
+from collections.abc import Sequence
+from contextlib import contextmanager
+from pathlib import Path
 
 NO_JIT_VARIABLE = "VSC_FORCE_NO_JIT"
 """Environment variable that, set to anything but ``""``, ``"0"``, ``"false"`` or
@@ -34,3 +39,108 @@ def jit_available() -> tuple[bool, str]:
     if not found:
         return False, 'numba is not installed (pip install "vsc-force[fast]")'
     return True, ""
+
+
+# ---------------------------------------------------------------- compilation and cache
+_HASHED_SOURCES = ("primitives.py", "layout.py")
+"""The kernel modules whose functions and constants other kernel files compile in."""
+
+
+def kernel_sources_hash(sources: Sequence[bytes] | None = None) -> str:
+    """SHA-256 prefix of the shared kernel sources (``primitives.py``, ``layout.py``).
+
+    numba's ``cache=True`` checks only the source of the file that defines a function,
+    not of the functions it calls from other files: this hash is put in the cache
+    directory of every kernel (:func:`kernel_cache_dir`), so that a change of the shared
+    sources can never load a stale compiled kernel.
+
+    Args:
+        sources: The files' bytes (for tests); default the installed files.
+    """
+    if sources is None:
+        here = Path(__file__).parent
+        sources = [(here / name).read_bytes() for name in _HASHED_SOURCES]
+    digest = hashlib.sha256()
+    for data in sources:
+        digest.update(len(data).to_bytes(8, "little"))
+        digest.update(data)
+    return digest.hexdigest()[:16]
+
+
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError:
+        return False
+    return True
+
+
+def kernel_cache_dir(digest: str | None = None) -> Path:
+    """The numba cache directory of the kernels: one per :func:`kernel_sources_hash`.
+
+    Under ``NUMBA_CACHE_DIR`` when set, else next to the kernels (``__pycache__``), else
+    in the user's cache folder.
+    """
+    digest = digest or kernel_sources_hash()
+    bases = [Path(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
+    bases += [Path(__file__).parent / "__pycache__",
+              Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "vsc-force"]
+    for base in bases:
+        path = base / f"numba-{digest}"
+        if _writable(path):
+            return path
+    return Path(bases[-1]) / f"numba-{digest}"
+
+
+@contextmanager
+def _cache_dir(numba_config, path: Path):
+    """The numba CACHE_DIR set to ``path`` while dispatchers are created (then restored)."""
+    old = numba_config.CACHE_DIR
+    numba_config.CACHE_DIR = str(path)
+    try:
+        yield
+    finally:
+        numba_config.CACHE_DIR = old
+
+
+class LazyKernels:
+    """The functions of one kernel module, compiled by numba only when asked.
+
+    Decorate module-level functions with the instance (``@kernels`` or
+    ``@kernels(inline="always")``); until :meth:`compile` they stay plain Python, so that
+    importing the module does not import numba. :meth:`compile` replaces each in the
+    module's namespace by a numba dispatcher (``cache=True``) whose cache lives in
+    :func:`kernel_cache_dir`.
+
+    Args:
+        namespace: The module's ``globals()``.
+    """
+
+    def __init__(self, namespace: dict):
+        self._namespace = namespace
+        self._marked: dict[str, dict] = {}
+        self.compiled = False
+
+    def __call__(self, fn=None, **options):
+        """Mark ``fn`` for compilation with numba.njit ``options``."""
+        if fn is None:
+            return lambda f: self(f, **options)
+        self._marked[fn.__name__] = options
+        return fn
+
+    def compile(self) -> None:
+        """Replace every marked function by its numba dispatcher (once)."""
+        if self.compiled:
+            return
+        import numba
+
+        ns = self._namespace
+        with _cache_dir(numba.config, kernel_cache_dir()):
+            for name, options in self._marked.items():
+                fn = getattr(ns[name], "py_func", ns[name])
+                ns[name] = numba.njit(cache=True, error_model="numpy", nogil=True,
+                                      **options)(fn)
+        self.compiled = True

@@ -2,158 +2,97 @@
 
 :func:`vsc_step` does, after Pinocchio has filled M, C, g, the world joint Jacobians J and
 their time variation J̇ (``crba``, ``computeGeneralizedGravity``,
-``computeCoriolisMatrix``), everything else of one controller sample:
-
-1. the contact frame's position p, its world-aligned Jacobian J_p = J_lin + J_ang x p and
-   J̇_p = J̇_lin + J̇_ang x p + J_ang x ṗ (what ``getFrameJacobian`` and
-   ``getFrameJacobianTimeVariation`` return in ``LOCAL_WORLD_ALIGNED``), and the rotation
-   and angular Jacobians of every frame an RPY component reads;
-2. the surfaces φ_i, ∇φ_i and Ḋ_i = (∇²φ_i ṗ)ᵀ of planes, spheres and cylinders (Eq. 3);
-3. r = [Φ; Ψ], J_q = [D J_p; J_qp] and J̇_q (Eqs. 6-8), with the Ψ rows of joint, position
-   and RPY components (``pin.rpy`` conventions, reference orientation, scale);
-4. r_pd(t) and f_d(t) for cosine, constant, circle, minimum-jerk and cubic-spline tables;
-5. e_p, e_f, the trapezoidal ∫e_f, s (Eq. 21), ṙ_eq and r̈_eq (Eq. 24);
-6. τ = M b + C a + g + J_pᵀ F̂ - J_qᵀ K_s s (Eq. 23 without forming the r-space matrices:
-   a = J_q⁻¹ ṙ_eq, b = J_q⁻¹ (r̈_eq - J̇_q a), F̂ = Dᵀ (T Dᵀ)⁻¹ f), T1 = J_q⁻ᵀ (J_qᵀ T1),
-   ε of Eq. (25) and the boundary layer of Remark 6.
-
-Every parameter comes packed in ``ipar`` (int64) and ``fpar`` (float64) and every
-intermediate lives in rows of the work matrix ``W``, laid out by
-:mod:`vsc_force.kernels.packing` with the constants below: the kernel allocates nothing.
-
-All kernels live in this one module on purpose: numba's ``cache=True`` invalidates a
-cached kernel when *its own file* changes, not when a function it calls in another file
-does.
+``computeCoriolisMatrix``), the rest of one controller sample: the contact point and its
+Jacobians, the surfaces (Eq. 3), r, J_q, J̇_q (Eqs. 6-8) with the Ψ rows, the
+trajectories, s (Eq. 21), ṙ_eq and r̈_eq (Eq. 24), τ (Eq. 23) and ε (Eq. 25). The shared
+math is in :mod:`~vsc_force.kernels.primitives`; every parameter comes packed in ``ipar``
+and ``fpar`` and every intermediate lives in rows of the work matrix ``W``, at the offsets
+of :data:`STEP` (filled by :mod:`vsc_force.kernels.packing`): the kernel allocates nothing.
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
-from numba import types
+from . import primitives as prim
+from .jit import LazyKernels
+from .layout import (
+    PSI_FSTRIDE,
+    PSI_ISTRIDE,
+    PSI_JOINT,
+    PSI_POSITION,
+    SURF_STRIDE,
+    SURFACE_OK,
+    TRAJ_CIRCLE,
+    TRAJ_CONSTANT,
+    TRAJ_COSINE,
+    TRAJ_EXTERNAL,
+    TRAJ_MINJERK,
+    TRAJ_TABLE,
+    Layout,
+)
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+kernel = LazyKernels(globals())
 
 # ---------------------------------------------------------------- ipar header
-H_NV = 0          # nv
-H_NQ = 1          # nq
-H_M = 2           # m
-H_KIND = 3        # KIND_*
-H_SEL = 4         # SEL_*
-H_NSLOT = 5       # frames read: slot 0 is the contact frame
-H_SURF_I = 6      # ipar offset of the m surface codes
-H_SURF_F = 7      # fpar offset of the m surface records
-H_PSI_I = 8       # ipar offset of the nv - m Ψ records
-H_PSI_F = 9       # fpar offset of the nv - m Ψ records
-H_MASK_I = 10     # ipar offset of NSLOT x nv column masks (the frames' supports)
-H_SLOT_F = 11     # fpar offset of the slot records (local placement of each frame)
-H_TRP_I = 12      # ipar offset of the position trajectory record
-H_TRF_I = 13      # ipar offset of the force trajectory record
-H_GAIN_F = 14     # fpar offset of Kf (m), Kp (nv - m), Ks (nv), ε1, Δ
-H_BOUND_F = 15    # fpar offset of δ_M, δ_C, δ_g, δ_B, δ_F, γ
-H_SEL_F = 16      # fpar offset of T (m x 3, row-major) for SEL_DIRECTION
-H_ROW_I = 17      # ipar offset of the row table of W
-HEADER = 18
+STEP = Layout(arrays=("f", "w"))
+"""ipar's header: scalars, then the offsets of the ipar/fpar segments and W's regions."""
+H_NV = STEP.scalar("nv")
+H_NQ = STEP.scalar("nq")
+H_M = STEP.scalar("m")
+H_KIND = STEP.scalar("kind")          # KIND_*
+H_SEL = STEP.scalar("selection")      # SEL_*
+H_NSLOT = STEP.scalar("slots")        # frames read: slot 0 is the contact frame
+H_SURF_I = STEP.segment("i", "surface codes")         # m SURF_* codes
+H_SURF_F = STEP.segment("f", "surfaces")              # m records of SURF_STRIDE
+H_PSI_I = STEP.segment("i", "psi ints")               # nv - m records of PSI_ISTRIDE
+H_PSI_F = STEP.segment("f", "psi floats")             # nv - m records of PSI_FSTRIDE
+H_MASK_I = STEP.segment("i", "slot masks")            # NSLOT x nv (the frames' supports)
+H_SUP_I = STEP.segment("i", "contact columns")        # columns moving the contact frame
+H_NSUP = STEP.scalar("contact column count")
+H_SLOT_F = STEP.segment("f", "slot placements")       # local rotation, translation
+H_TRP_I = STEP.segment("i", "position trajectory")    # TRAJ_ISTRIDE
+H_TRP_F = STEP.segment("f", "position trajectory floats")
+H_TRF_I = STEP.segment("i", "force trajectory")
+H_TRF_F = STEP.segment("f", "force trajectory floats")
+H_GAIN_F = STEP.segment("f", "gains")                 # Kf (m), Kp (nv - m), Ks (nv), ε1, Δ
+H_BOUND_F = STEP.segment("f", "bounds")               # δ_M, δ_C, δ_g, δ_B, δ_F, γ
+H_SEL_F = STEP.segment("f", "selection directions")   # T (m x 3) for SEL_DIRECTION
 
 KIND_VSC, KIND_NOMINAL, KIND_NONE = 0, 1, 2
 SEL_NORMAL, SEL_DIRECTION = 0, 1
 
-SURF_PLANE, SURF_SPHERE, SURF_CYLINDER = 0, 1, 2
-SURF_STRIDE = 8   # plane: p0, n; sphere: c, -, -, -, R, sign; cylinder: point, axis, R, sign
-
-PSI_JOINT, PSI_POSITION, PSI_RPY = 0, 1, 2
-PSI_ISTRIDE = 4   # code, then joint: idx_q, idx_v, nq; rpy: angle, slot
-PSI_FSTRIDE = 10  # joint: k; position: k d, o; rpy: k, R0ᵀ (row-major)
-
 SLOT_FSTRIDE = 12  # local rotation (row-major), local translation
 MAX_SLOTS = 4      # the rotation tuple always has this length (one compiled signature)
 
-TRAJ_EXTERNAL, TRAJ_COSINE, TRAJ_CONSTANT, TRAJ_CIRCLE, TRAJ_MINJERK, TRAJ_TABLE = range(6)
-TRAJ_ISTRIDE = 5  # kind, dim, fpar offset, i0, i1 (circle axes; table breakpoints)
+# vsc_step's status: SURFACE_OK, a surface failure code (layout.SURFACE_FAILURES), or:
+STATUS_OK, STATUS_NOT_FINITE = SURFACE_OK, 3
 
-STATUS_OK, STATUS_SPHERE_CENTRE, STATUS_CYLINDER_AXIS, STATUS_NOT_FINITE = 0, 1, 2, 3
+# ---------------------------------------------------------------- regions of W
+ROW_SIZES: dict[str, tuple[int, int, int, int]] = {}
+"""Rows of each region of W as (a, b, c, d): a + b nv + c m + d NSLOT."""
 
-# ---------------------------------------------------------------- rows of W
-# Index k of a region; its first row is ipar[ipar[H_ROW_I] + k]. ROW_SIZES gives its row
-# count as (a, b, c, d): a + b nv + c m + d NSLOT.
-(R_JQ, R_DJQ, R_LU, R_JL, R_DJL, R_JA, R_DJA, R_RF, R_D, R_DD, R_TD, R_ROT, R_R, R_RDOT,
- R_P, R_PDOT, R_PIV, R_A, R_B, R_TMP, R_TAU1, R_T1, R_TAU, R_S, R_RDEQ, R_RDDEQ, R_RPD,
- R_DRPD, R_DDRPD, R_FD, R_FD1, R_FD2, R_EP, R_DEP, R_EF, R_INT, R_LEF, R_UNIT, R_FH, R_Y,
- R_SC, R_V3) = range(42)
-ROW_SIZES = ((0, 1, 0, 0), (0, 1, 0, 0), (0, 1, 0, 0), (3, 0, 0, 0), (3, 0, 0, 0),
-             (0, 0, 0, 3), (0, 0, 0, 3), (0, 0, 0, 3), (0, 0, 1, 0), (0, 0, 1, 0),
-             (0, 0, 1, 0), (3, 0, 0, 0)) + ((1, 0, 0, 0),) * 30
+
+def _rows(name: str, a: int = 0, nv: int = 0, m: int = 0, slots: int = 0) -> int:
+    ROW_SIZES[name] = (a, nv, m, slots)
+    return STEP.segment("w", name)
+
+
+R_JQ, R_DJQ, R_LU = _rows("Jq", nv=1), _rows("dJq", nv=1), _rows("LU", nv=1)
+R_JL, R_DJL = _rows("J_lin", a=3), _rows("dJ_lin", a=3)
+R_JA, R_DJA, R_RF = _rows("J_ang", slots=3), _rows("dJ_ang", slots=3), _rows("R", slots=3)
+R_D, R_DD, R_TD = _rows("D", m=1), _rows("dD", m=1), _rows("TD", m=1)
+R_ROT = _rows("rotation", a=3)
+(R_R, R_RDOT, R_P, R_PDOT, R_PIV, R_A, R_B, R_TMP, R_TAU1, R_T1, R_TAU, R_S, R_RDEQ,
+ R_RDDEQ, R_RPD, R_DRPD, R_DDRPD, R_FD, R_FD1, R_FD2, R_EP, R_DEP, R_EF, R_INT, R_LEF,
+ R_UNIT, R_FH, R_Y, R_SC, R_V3) = (_rows(name, a=1) for name in (
+     "r", "r_dot", "p", "p_dot", "pivots", "a", "b", "tmp", "tau1", "T1", "tau", "s",
+     "r_dot_eq", "r_ddot_eq", "r_pd", "r_pd'", "r_pd''", "f_d", "f_d'", "f_d''", "e_p",
+     "e_p'", "e_f", "integral", "last e_f", "unit", "F_hat", "y", "scalars", "v3"))
 SC_LAST_T, SC_HAS_LAST, SC_EPS = 0, 1, 2   # entries of the scalar row R_SC
 
 
-_W = types.Array(types.float64, 2, "C")
-_I1 = types.Array(types.int64, 1, "C")
-
-
-# ---------------------------------------------------------------- linear algebra
-@numba.njit(**_JIT)
-def lu_factor(A, n, piv):
-    """In-place LU with partial pivoting of A[:n, :n] (P A = L U, as LAPACK getrf)."""
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > big:
-                big = abs(A[i, k])
-                p = i
-        piv[k] = p
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, n):
-            A[i, k] *= inv
-            lik = A[i, k]
-            if lik != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= lik * A[k, j]
-
-
-@numba.njit(**_JIT)
-def lu_solve(A, n, piv, x):
-    """Overwrite x with A⁻¹ x from :func:`lu_factor`."""
-    for k in range(n):
-        p = int(piv[k])
-        if p != k:
-            x[k], x[p] = x[p], x[k]
-    for i in range(n):
-        acc = x[i]
-        for j in range(i):
-            acc -= A[i, j] * x[j]
-        x[i] = acc
-    for i in range(n - 1, -1, -1):
-        acc = x[i]
-        for j in range(i + 1, n):
-            acc -= A[i, j] * x[j]
-        x[i] = acc / A[i, i]
-
-
-@numba.njit(**_JIT)
-def lu_solve_transposed(A, n, piv, x):
-    """Overwrite x with A⁻ᵀ x from :func:`lu_factor` (Uᵀ Lᵀ P x' = x)."""
-    for i in range(n):
-        acc = x[i]
-        for j in range(i):
-            acc -= A[j, i] * x[j]
-        x[i] = acc / A[i, i]
-    for i in range(n - 1, -1, -1):
-        acc = x[i]
-        for j in range(i + 1, n):
-            acc -= A[j, i] * x[j]
-        x[i] = acc
-    for k in range(n - 1, -1, -1):
-        p = int(piv[k])
-        if p != k:
-            x[k], x[p] = x[p], x[k]
-
-
-@numba.njit(**_JIT)
+@kernel
 def _norm(x, n):
     acc = 0.0
     for i in range(n):
@@ -162,7 +101,7 @@ def _norm(x, n):
 
 
 # ---------------------------------------------------------------- rotations
-@numba.njit(**_JIT)
+@kernel
 def matrix_to_rpy(R, out):
     """``pin.rpy.matrixToRpy``: Eigen's eulerAngles(2, 1, 0) reversed, pitch in [-π/2, π/2]."""
     pi = math.pi
@@ -187,19 +126,22 @@ def matrix_to_rpy(R, out):
 
 
 # ---------------------------------------------------------------- trajectories
-@numba.njit(**_JIT)
+@kernel
 def _smooth_step(tau):
     """h(τ) = 10τ³ - 15τ⁴ + 6τ⁵ and its first two derivatives in τ."""
     return (10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4,
             60 * tau - 180 * tau**2 + 120 * tau**3)
 
 
-@numba.njit(**_JIT)
-def trajectory(t, ipar, fpar, rec, x, dx, ddx):
-    """Value and two derivatives of a packed trajectory (a shifted base, module doc)."""
+@kernel
+def trajectory(t, ipar, fpar, rec, o, x, dx, ddx):
+    """Value and two derivatives of a packed trajectory.
+
+    ipar[rec:] holds (kind, dim, i0, i1), fpar[o:] the shift (dim) and then the base's
+    parameters (``Trajectory.kernel_record``).
+    """
     kind = ipar[rec]
     dim = ipar[rec + 1]
-    o = ipar[rec + 2]
     if kind == TRAJ_EXTERNAL:
         return
     b = o + dim  # the base's parameters follow the shift
@@ -234,7 +176,7 @@ def trajectory(t, ipar, fpar, rec, x, dx, ddx):
             x[i] = fpar[b + i]
             dx[i] = 0.0
             ddx[i] = 0.0
-        i, j = ipar[rec + 3], ipar[rec + 4]
+        i, j = ipar[rec + 2], ipar[rec + 3]
         c, s = math.cos(th), math.sin(th)
         x[i] += radius * c
         x[j] += radius * s
@@ -259,7 +201,7 @@ def trajectory(t, ipar, fpar, rec, x, dx, ddx):
     elif kind == TRAJ_TABLE:
         # A cubic spline as scipy's PPoly: breakpoints x_k, coefficients c[k, i, :] of
         # (t - x_i)^(3-k); held constant outside [x_0, x_K-1] (Table.__call__).
-        nb = ipar[rec + 3]
+        nb = ipar[rec + 2]
         lo, hi = fpar[b], fpar[b + nb - 1]
         outside = t <= lo or t >= hi
         tc = min(max(t, lo), hi)
@@ -291,53 +233,34 @@ def trajectory(t, ipar, fpar, rec, x, dx, ddx):
 
 
 # ---------------------------------------------------------------- kinematics
-@numba.njit(**_JIT)
+@kernel
 def _frames(v, J, dJ, rots, trans, ipar, fpar, W):
     """p, J_p, J̇_p of the contact frame and R, J_ang, J̇_ang of every slot (module doc)."""
-    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     ns = ipar[H_NSLOT]
     mask = ipar[H_MASK_I]
     sf = ipar[H_SLOT_F]
-    p = W[ipar[rb + R_P]]
-    pdot = W[ipar[rb + R_PDOT]]
-    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
-    dJl = W[ipar[rb + R_DJL]:ipar[rb + R_DJL] + 3]
+    p = W[ipar[R_P]]
+    pdot = W[ipar[R_PDOT]]
+    Jl = W[ipar[R_JL]:ipar[R_JL] + 3]
+    dJl = W[ipar[R_DJL]:ipar[R_DJL] + 3]
     R0 = rots[0]
     for i in range(3):
         acc = trans[i]
         for k in range(3):
             acc += R0[i, k] * fpar[sf + 9 + k]
         p[i] = acc
-    for j in range(nv):
-        if ipar[mask + j]:
-            wx, wy, wz = J[3, j], J[4, j], J[5, j]
-            Jl[0, j] = J[0, j] + (wy * p[2] - wz * p[1])
-            Jl[1, j] = J[1, j] + (wz * p[0] - wx * p[2])
-            Jl[2, j] = J[2, j] + (wx * p[1] - wy * p[0])
-        else:
-            Jl[0, j] = 0.0
-            Jl[1, j] = 0.0
-            Jl[2, j] = 0.0
+    cols = ipar[ipar[H_SUP_I]:ipar[H_SUP_I] + ipar[H_NSUP]]
+    prim.point_jacobian(J, p, cols, Jl)  # the other columns stay zero
     for i in range(3):
         acc = 0.0
         for j in range(nv):
             acc += Jl[i, j] * v[j]
         pdot[i] = acc
-    for j in range(nv):
-        if ipar[mask + j]:
-            wx, wy, wz = J[3, j], J[4, j], J[5, j]
-            ax, ay, az = dJ[3, j], dJ[4, j], dJ[5, j]
-            dJl[0, j] = dJ[0, j] + (ay * p[2] - az * p[1]) + (wy * pdot[2] - wz * pdot[1])
-            dJl[1, j] = dJ[1, j] + (az * p[0] - ax * p[2]) + (wz * pdot[0] - wx * pdot[2])
-            dJl[2, j] = dJ[2, j] + (ax * p[1] - ay * p[0]) + (wx * pdot[1] - wy * pdot[0])
-        else:
-            dJl[0, j] = 0.0
-            dJl[1, j] = 0.0
-            dJl[2, j] = 0.0
-    Ja = W[ipar[rb + R_JA]:ipar[rb + R_JA] + 3 * ns]
-    dJa = W[ipar[rb + R_DJA]:ipar[rb + R_DJA] + 3 * ns]
-    Rf = W[ipar[rb + R_RF]:ipar[rb + R_RF] + 3 * ns]
+    prim.point_jacobian_rate(J, dJ, p, pdot, cols, dJl)
+    Ja = W[ipar[R_JA]:ipar[R_JA] + 3 * ns]
+    dJa = W[ipar[R_DJA]:ipar[R_DJA] + 3 * ns]
+    Rf = W[ipar[R_RF]:ipar[R_RF] + 3 * ns]
     for s in range(ns):
         ms = mask + s * nv
         for j in range(nv):
@@ -355,53 +278,26 @@ def _frames(v, J, dJ, rots, trans, ipar, fpar, W):
                 Rf[3 * s + i, k] = acc
 
 
-@numba.njit(**_JIT)
+@kernel
 def _surfaces(ipar, fpar, W):
     """Φ, D, Ḋ at p, ṗ and the first m rows of r, J_q, J̇_q (Eqs. 3, 6, 8)."""
-    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     m = ipar[H_M]
-    p = W[ipar[rb + R_P]]
-    pdot = W[ipar[rb + R_PDOT]]
-    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
-    dJl = W[ipar[rb + R_DJL]:ipar[rb + R_DJL] + 3]
-    D = W[ipar[rb + R_D]:ipar[rb + R_D] + m]
-    dD = W[ipar[rb + R_DD]:ipar[rb + R_DD] + m]
-    r = W[ipar[rb + R_R]]
-    Jq = W[ipar[rb + R_JQ]:ipar[rb + R_JQ] + nv]
-    dJq = W[ipar[rb + R_DJQ]:ipar[rb + R_DJQ] + nv]
+    p = W[ipar[R_P]]
+    pdot = W[ipar[R_PDOT]]
+    Jl = W[ipar[R_JL]:ipar[R_JL] + 3]
+    dJl = W[ipar[R_DJL]:ipar[R_DJL] + 3]
+    D = W[ipar[R_D]:ipar[R_D] + m]
+    dD = W[ipar[R_DD]:ipar[R_DD] + m]
+    r = W[ipar[R_R]]
+    Jq = W[ipar[R_JQ]:ipar[R_JQ] + nv]
+    dJq = W[ipar[R_DJQ]:ipar[R_DJQ] + nv]
     for i in range(m):
-        code = ipar[ipar[H_SURF_I] + i]
         o = ipar[H_SURF_F] + i * SURF_STRIDE
-        if code == SURF_PLANE:
-            phi = 0.0
-            for k in range(3):
-                phi += fpar[o + 3 + k] * (p[k] - fpar[o + k])
-                D[i, k] = fpar[o + 3 + k]
-                dD[i, k] = 0.0
-        else:
-            dx, dy, dz = p[0] - fpar[o], p[1] - fpar[o + 1], p[2] - fpar[o + 2]
-            radius, sign = fpar[o + 6], fpar[o + 7]
-            ap = 0.0
-            if code == SURF_CYLINDER:
-                ax, ay, az = fpar[o + 3], fpar[o + 4], fpar[o + 5]
-                ad = ax * dx + ay * dy + az * dz
-                dx, dy, dz = dx - ad * ax, dy - ad * ay, dz - ad * az
-                ap = ax * pdot[0] + ay * pdot[1] + az * pdot[2]
-            rho = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if rho < 1e-12:
-                status = STATUS_CYLINDER_AXIS
-                if code == SURF_SPHERE:
-                    status = STATUS_SPHERE_CENTRE
-                return status
-            phi = sign * (radius - rho)
-            ux, uy, uz = dx / rho, dy / rho, dz / rho
-            D[i, 0], D[i, 1], D[i, 2] = -sign * dx / rho, -sign * dy / rho, -sign * dz / rho
-            up = ux * pdot[0] + uy * pdot[1] + uz * pdot[2]
-            for k in range(3):
-                u = (ux, uy, uz)[k]
-                a = 0.0 if code == SURF_SPHERE else fpar[o + 3 + k] * ap
-                dD[i, k] = -sign * (pdot[k] - a - u * up) / rho
+        status, phi, _ = prim.surface_terms(ipar[ipar[H_SURF_I] + i], fpar[o:o + SURF_STRIDE],
+                                            p, pdot, D[i], dD[i])
+        if status != SURFACE_OK:
+            return status
         r[i] = phi
         for j in range(nv):
             acc = 0.0
@@ -414,23 +310,22 @@ def _surfaces(ipar, fpar, W):
     return STATUS_OK
 
 
-@numba.njit(**_JIT)
+@kernel
 def _psi(q, v, ipar, fpar, W):
     """Rows m..nv-1 of r, J_q and J̇_q: the Ψ components (vsc_force.model.coordinates)."""
-    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     m = ipar[H_M]
-    r = W[ipar[rb + R_R]]
-    Jq = W[ipar[rb + R_JQ]:ipar[rb + R_JQ] + nv]
-    dJq = W[ipar[rb + R_DJQ]:ipar[rb + R_DJQ] + nv]
-    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
-    dJl = W[ipar[rb + R_DJL]:ipar[rb + R_DJL] + 3]
-    p = W[ipar[rb + R_P]]
-    Ja = W[ipar[rb + R_JA]:ipar[rb + R_JA] + 3 * ipar[H_NSLOT]]
-    dJa = W[ipar[rb + R_DJA]:ipar[rb + R_DJA] + 3 * ipar[H_NSLOT]]
-    Rf = W[ipar[rb + R_RF]:ipar[rb + R_RF] + 3 * ipar[H_NSLOT]]
-    Rr = W[ipar[rb + R_ROT]:ipar[rb + R_ROT] + 3]
-    v3 = W[ipar[rb + R_V3]]
+    r = W[ipar[R_R]]
+    Jq = W[ipar[R_JQ]:ipar[R_JQ] + nv]
+    dJq = W[ipar[R_DJQ]:ipar[R_DJQ] + nv]
+    Jl = W[ipar[R_JL]:ipar[R_JL] + 3]
+    dJl = W[ipar[R_DJL]:ipar[R_DJL] + 3]
+    p = W[ipar[R_P]]
+    Ja = W[ipar[R_JA]:ipar[R_JA] + 3 * ipar[H_NSLOT]]
+    dJa = W[ipar[R_DJA]:ipar[R_DJA] + 3 * ipar[H_NSLOT]]
+    Rf = W[ipar[R_RF]:ipar[R_RF] + 3 * ipar[H_NSLOT]]
+    Rr = W[ipar[R_ROT]:ipar[R_ROT] + 3]
+    v3 = W[ipar[R_V3]]
     for c in range(nv - m):
         row = m + c
         pi_ = ipar[H_PSI_I] + c * PSI_ISTRIDE
@@ -514,13 +409,7 @@ def _psi(q, v, ipar, fpar, W):
 
 
 # ---------------------------------------------------------------- the step
-_F2 = types.Array(types.float64, 2, "F")
-_F1 = types.Array(types.float64, 1, "C")
-STEP_SIGNATURE = types.int64(types.float64, _F1, _F1, _F1, _F2, _F2, _F1, _F2, _F2,
-                             types.UniTuple(_F2, MAX_SLOTS), _F1, _I1, _F1, _W)
-
-
-@numba.njit(**_JIT)
+@kernel
 def _finite_status(x, n):
     """STATUS_OK when x[:n] is finite, else STATUS_NOT_FINITE."""
     for i in range(n):
@@ -529,7 +418,7 @@ def _finite_status(x, n):
     return STATUS_OK
 
 
-@numba.njit(STEP_SIGNATURE, **_JIT)
+@kernel
 def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     """One controller sample; τ is left in row R_TAU of W, the log in its rows.
 
@@ -552,7 +441,6 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     Returns:
         A STATUS_* code: 0, or the surface that is not differentiable at p.
     """
-    rb = ipar[H_ROW_I]
     nv = ipar[H_NV]
     m = ipar[H_M]
     n = nv - m
@@ -562,33 +450,34 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     if status != STATUS_OK:
         return status
     _psi(q, v, ipar, fpar, W)
-    r = W[ipar[rb + R_R]]
-    rdot = W[ipar[rb + R_RDOT]]
-    Jq = W[ipar[rb + R_JQ]:ipar[rb + R_JQ] + nv]
-    dJq = W[ipar[rb + R_DJQ]:ipar[rb + R_DJQ] + nv]
+    r = W[ipar[R_R]]
+    rdot = W[ipar[R_RDOT]]
+    Jq = W[ipar[R_JQ]:ipar[R_JQ] + nv]
+    dJq = W[ipar[R_DJQ]:ipar[R_DJQ] + nv]
     for i in range(nv):
         acc = 0.0
         for j in range(nv):
             acc += Jq[i, j] * v[j]
         rdot[i] = acc
     # Trajectories (a TRAJ_EXTERNAL one was written into its rows by the caller).
-    r_pd = W[ipar[rb + R_RPD]]
-    dr_pd = W[ipar[rb + R_DRPD]]
-    ddr_pd = W[ipar[rb + R_DDRPD]]
-    f_d = W[ipar[rb + R_FD]]
-    trajectory(t, ipar, fpar, ipar[H_TRP_I], r_pd, dr_pd, ddr_pd)
-    trajectory(t, ipar, fpar, ipar[H_TRF_I], f_d, W[ipar[rb + R_FD1]], W[ipar[rb + R_FD2]])
+    r_pd = W[ipar[R_RPD]]
+    dr_pd = W[ipar[R_DRPD]]
+    ddr_pd = W[ipar[R_DDRPD]]
+    f_d = W[ipar[R_FD]]
+    trajectory(t, ipar, fpar, ipar[H_TRP_I], ipar[H_TRP_F], r_pd, dr_pd, ddr_pd)
+    trajectory(t, ipar, fpar, ipar[H_TRF_I], ipar[H_TRF_F], f_d, W[ipar[R_FD1]],
+               W[ipar[R_FD2]])
     # Errors (Eq. 19), the force integral (trapezoid), s (Eq. 21), ṙ_eq, r̈_eq (Eq. 24).
     gf = ipar[H_GAIN_F]
-    e_p = W[ipar[rb + R_EP]]
-    de_p = W[ipar[rb + R_DEP]]
-    e_f = W[ipar[rb + R_EF]]
-    integral = W[ipar[rb + R_INT]]
-    last_e_f = W[ipar[rb + R_LEF]]
-    sc = W[ipar[rb + R_SC]]
-    s = W[ipar[rb + R_S]]
-    rdeq = W[ipar[rb + R_RDEQ]]
-    rddeq = W[ipar[rb + R_RDDEQ]]
+    e_p = W[ipar[R_EP]]
+    de_p = W[ipar[R_DEP]]
+    e_f = W[ipar[R_EF]]
+    integral = W[ipar[R_INT]]
+    last_e_f = W[ipar[R_LEF]]
+    sc = W[ipar[R_SC]]
+    s = W[ipar[R_S]]
+    rdeq = W[ipar[R_RDEQ]]
+    rddeq = W[ipar[R_RDDEQ]]
     for i in range(n):
         e_p[i] = r[m + i] - r_pd[i]
         de_p[i] = rdot[m + i] - dr_pd[i]
@@ -611,35 +500,35 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         s[m + i] = de_p[i] + kp * e_p[i]
         rdeq[m + i] = dr_pd[i] - kp * e_p[i]
         rddeq[m + i] = ddr_pd[i] - kp * de_p[i]
-    tau = W[ipar[rb + R_TAU]]
+    tau = W[ipar[R_TAU]]
     if kind == KIND_NONE:
         for i in range(nv):
             tau[i] = 0.0
         return _finite_status(s, nv)
     # a = J_q⁻¹ ṙ_eq, b = J_q⁻¹ (r̈_eq - J̇_q a) from one LU of J_q.
-    LU = W[ipar[rb + R_LU]:ipar[rb + R_LU] + nv]
-    piv = W[ipar[rb + R_PIV]]
+    LU = W[ipar[R_LU]:ipar[R_LU] + nv]
+    piv = W[ipar[R_PIV]]
     for i in range(nv):
         for j in range(nv):
             LU[i, j] = Jq[i, j]
-    lu_factor(LU, nv, piv)
-    a = W[ipar[rb + R_A]]
-    b = W[ipar[rb + R_B]]
+    prim.lu_factor(LU, nv, piv)
+    a = W[ipar[R_A]]
+    b = W[ipar[R_B]]
     for i in range(nv):
         a[i] = rdeq[i]
-    lu_solve(LU, nv, piv, a)
+    prim.lu_solve(LU, nv, piv, a)
     for i in range(nv):
         acc = rddeq[i]
         for j in range(nv):
             acc -= dJq[i, j] * a[j]
         b[i] = acc
-    lu_solve(LU, nv, piv, b)
+    prim.lu_solve(LU, nv, piv, b)
     # F̂ = Dᵀ (T Dᵀ)⁻¹ f (L̂ = D̂ᵀ, μ̂ = 0).
-    D = W[ipar[rb + R_D]:ipar[rb + R_D] + m]
-    TD = W[ipar[rb + R_TD]:ipar[rb + R_TD] + m]
-    y = W[ipar[rb + R_Y]]
-    fh = W[ipar[rb + R_FH]]
-    tmp = W[ipar[rb + R_TMP]]
+    D = W[ipar[R_D]:ipar[R_D] + m]
+    TD = W[ipar[R_TD]:ipar[R_TD] + m]
+    y = W[ipar[R_Y]]
+    fh = W[ipar[R_FH]]
+    tmp = W[ipar[R_TMP]]
     so = ipar[H_SEL_F]
     for i in range(m):
         if ipar[H_SEL] == SEL_NORMAL:
@@ -650,16 +539,16 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         for j in range(m):
             TD[i, j] = t0 * D[j, 0] + t1 * D[j, 1] + t2 * D[j, 2]
         y[i] = f[i]
-    lu_factor(TD, m, tmp)
-    lu_solve(TD, m, tmp, y)
+    prim.lu_factor(TD, m, tmp)
+    prim.lu_solve(TD, m, tmp, y)
     for k in range(3):
         acc = 0.0
         for i in range(m):
             acc += D[i, k] * y[i]
         fh[k] = acc
     # Ĵ_qᵀ T1 = M b + C a + g + J_pᵀ F̂ - J_qᵀ K_s s.
-    Jl = W[ipar[rb + R_JL]:ipar[rb + R_JL] + 3]
-    tau1 = W[ipar[rb + R_TAU1]]
+    Jl = W[ipar[R_JL]:ipar[R_JL] + 3]
+    tau1 = W[ipar[R_TAU1]]
     ks = gf + m + n
     for i in range(nv):
         tmp[i] = fpar[ks + i] * s[i]
@@ -677,10 +566,10 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
             tau[i] = tau1[i]
         return _finite_status(tau, nv)
     # T1 = J_q⁻ᵀ (J_qᵀ T1), ε (Eq. 25), the boundary layer (Remark 6), τ (Eq. 23).
-    T1 = W[ipar[rb + R_T1]]
+    T1 = W[ipar[R_T1]]
     for i in range(nv):
         T1[i] = tau1[i]
-    lu_solve_transposed(LU, nv, piv, T1)
+    prim.lu_solve_transposed(LU, nv, piv, T1)
     bo = ipar[H_BOUND_F]
     gamma = fpar[bo + 5]
     eps1 = fpar[ks + nv]
@@ -691,7 +580,7 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     sc[SC_EPS] = eps
     ns = _norm(s, nv)
     scale = eps / ns if ns > delta else eps / delta
-    unit = W[ipar[rb + R_UNIT]]
+    unit = W[ipar[R_UNIT]]
     for i in range(nv):
         unit[i] = scale * s[i]
     for i in range(nv):
@@ -700,3 +589,25 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
             acc -= Jq[j, i] * unit[j]
         tau[i] = acc
     return _finite_status(tau, nv)
+
+
+def ensure_compiled() -> None:
+    """Compile (or load from the cache) the primitives and :func:`vsc_step`, once.
+
+    vsc_step is compiled for its one signature and locked: other argument types raise
+    TypeError (the caller converts and retries).
+    """
+    if kernel.compiled:
+        return
+    from numba import types
+
+    prim.ensure_compiled()
+    kernel.compile()
+    f1 = types.Array(types.float64, 1, "C")
+    f2 = types.Array(types.float64, 2, "F")
+    signature = types.int64(types.float64, f1, f1, f1, f2, f2, f1, f2, f2,
+                            types.UniTuple(f2, MAX_SLOTS), f1, types.Array(types.int64, 1, "C"),
+                            f1, types.Array(types.float64, 2, "C"))
+    dispatcher = globals()["vsc_step"]
+    dispatcher.compile(signature)
+    dispatcher.disable_compile()

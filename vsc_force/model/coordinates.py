@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidCoordinates, InvalidInput, SingularJacobian
+from ..kernels import layout
 from ..validation import check_kind_table
 from .robot import Robot, RobotTerms
 from .surfaces import SurfaceStack
@@ -34,7 +35,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _RPY_AXES = {"roll": 0, "pitch": 1, "yaw": 2}
 
 
-class _Kinematics:
+class Kinematics:
     """What a Ψ component may read at one state.
 
     That is q, v, the contact-frame terms, and the angular kinematics of any frame
@@ -85,7 +86,7 @@ class Coordinate(ABC):
         """Resolve names against the robot; raise a VscForceError if they do not exist."""
 
     @abstractmethod
-    def evaluate(self, kin: _Kinematics) -> tuple[float, np.ndarray, np.ndarray]:
+    def evaluate(self, kin: Kinematics) -> tuple[float, np.ndarray, np.ndarray]:
         """(ψ, ∂ψ/∂q row (nv), its time derivative (nv)) at the state of ``kin``."""
 
     @property
@@ -96,6 +97,10 @@ class Coordinate(ABC):
     @abstractmethod
     def spec(self) -> dict:
         """The component as a scenario table."""
+
+    def kernel_record(self) -> layout.KernelRecord | None:
+        """The compiled step's record (``layout.PSI_*``) once bound, or None (none)."""
+        return None
 
     def describe(self) -> str:
         """A short label for plots and tables."""
@@ -136,6 +141,11 @@ class JointCoordinate(Coordinate):
         row = np.zeros(self._nv)
         row[self._idx_v] = self._k
         return self._k * value, row, np.zeros(self._nv)
+
+    def kernel_record(self):
+        """Floats [k]; ints [idx_q, idx_v, nq]."""
+        return layout.KernelRecord(layout.PSI_JOINT, (self._k,),
+                                   (self._idx_q, self._idx_v, self._nq))
 
     def spec(self):
         """Scenario table."""
@@ -181,6 +191,10 @@ class PositionCoordinate(Coordinate):
         """ψ = dᵀ(p - o), row = dᵀ J, derivative dᵀ J̇."""
         t, kd = kin.terms, self._kd
         return float(kd @ (t.p - self._o)), kd @ t.J, kd @ t.dJ
+
+    def kernel_record(self):
+        """Floats [k d, o]."""
+        return layout.KernelRecord(layout.PSI_POSITION, (*self._kd, *self._o))
 
     def spec(self):
         """Scenario table."""
@@ -260,6 +274,12 @@ class RpyCoordinate(Coordinate):
         drows = Einv @ (dJ_ang - Edot @ rows)
         k = self._scale
         return k * float(rpy[self._k]), k * rows[self._k], k * drows[self._k]
+
+    def kernel_record(self):
+        """Floats [k, R0ᵀ (row-major)]; ints [angle]; the frame whose rotation is read."""
+        R0T = np.eye(3) if self._R0T is None else np.asarray(self._R0T, dtype=float)
+        return layout.KernelRecord(layout.PSI_RPY, (self._scale, *R0T.ravel()), (self._k,),
+                                   frame=self._fid)
 
     def spec(self):
         """Scenario table."""
@@ -585,7 +605,7 @@ class ConstraintCoordinates:
         r[:m] = phi
         Jq[:m] = D @ terms.J
         dJq[:m] = dD @ terms.J + D @ terms.dJ
-        kin = _Kinematics(self.robot, q, v, terms, self.frame_id)
+        kin = Kinematics(self.robot, q, v, terms, self.frame_id)
         for i, c in enumerate(self.psi):
             r[m + i], Jq[m + i], dJq[m + i] = c.evaluate(kin)
         state = CoordinateState(q=q, v=v, r=r, r_dot=Jq @ v, Jq=Jq, dJq=dJq,

@@ -27,6 +27,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from ..exceptions import InvalidInput, ScenarioError
+from ..kernels import layout
 from ..validation import check_kind_table
 
 
@@ -84,6 +85,10 @@ class Disturbance(ABC):
         """
         raise ScenarioError(f"a {self.kind} disturbance has no scenario-table form")
 
+    def kernel_record(self) -> layout.KernelRecord | None:
+        """The compiled plant's record (``layout.DIST_*``), or None (evaluated in Python)."""
+        return None
+
 
 class NoDisturbance(Disturbance):
     """f̄(t) = 0.
@@ -96,6 +101,10 @@ class NoDisturbance(Disturbance):
 
     def __init__(self, nv: int):
         self.nv = _check_nv(nv, "none")
+
+    def kernel_record(self) -> layout.KernelRecord:
+        """No parameters."""
+        return layout.KernelRecord(layout.DIST_NONE)
 
     def __call__(self, t: float) -> np.ndarray:
         """Zeros (nv)."""
@@ -148,6 +157,10 @@ class ConstantDisturbance(Disturbance):
     def is_zero(self) -> bool:
         """Whether c = 0."""
         return not np.any(self.value)
+
+    def kernel_record(self) -> layout.KernelRecord:
+        """Floats [c]."""
+        return layout.KernelRecord(layout.DIST_CONSTANT, tuple(self.value.tolist()))
 
     def spec(self) -> dict:
         """``{kind = "constant", value = [...]}``."""
@@ -204,6 +217,12 @@ class SineDisturbance(Disturbance):
     def is_zero(self) -> bool:
         """Whether a = 0."""
         return not np.any(self.amplitude)
+
+    def kernel_record(self) -> layout.KernelRecord:
+        """Floats [a, ω, φ] (3 x nv); DIST_SINE1 when ω and φ are shared (one sine)."""
+        code = layout.DIST_SINE1 if self._scalar else layout.DIST_SINE
+        return layout.KernelRecord(code, tuple(np.concatenate([self.amplitude, self._omega,
+                                                               self.phase]).tolist()))
 
     def spec(self) -> dict:
         """``{kind = "sine", amplitude = [...], frequency = ..., phase = ...}``."""

@@ -1,55 +1,40 @@
-"""Constraint surfaces φ(p) = 0 in world coordinates (Eq. 2).
+"""Constraint surfaces φ(p) = 0 in world coordinates (Eq. 2) and their stack Φ (Eq. 3).
 
-Sign convention (used everywhere in vsc-force): φ(p) > 0 inside the environment's
-material and φ(p) < 0 in free space; the robot touches the surface from the free side and
-pushes along +∇φ. The Lagrange multiplier λ of Eq. (3) is then positive for a push and a
-pull corresponds to λ < 0 (Section 4). For the paper's UMS-2, φ = x - α y: the wall lies
-at x > α y and F_x > 0.
-
-Each surface gives φ(p) [m, or m times the normal's length for a plane], its gradient
-∇φ (3) and its Hessian ∇²φ (3 x 3). :class:`SurfaceStack` stacks m ≤ 3 of them into
-Φ ∈ Rᵐ, D = ∂Φ/∂p (m x 3, Eq. 3) and the time derivative Ḋ along a motion.
-
-Misplaced surfaces (the true surface of Eq. 2 against its estimate of Eq. 12): every
-scenario table also takes ``tilt`` [deg] about ``tilt_axis`` (a world direction, default
-[1, 0, 0]) through the surface's reference point (a plane's ``point``, a sphere's
-``center``, a cylinder's axis ``point``), then ``shift`` [m]: a world vector, or a distance
-along ``shift_direction`` (default a plane's unit normal, [0, 0, 1] for the others). See
-:meth:`Surface.moved`.
+Sign convention (everywhere in vsc-force): φ(p) > 0 inside the environment's material and
+φ(p) < 0 in free space; the robot pushes along +∇φ and λ > 0 is a push (Section 4); the
+paper's UMS-2 wall is φ = x - α y. Each kind gives φ, ∇φ, ∇²φ, its scenario table and its
+compiled record (:mod:`vsc_force.kernels.layout`); every table also takes the motion keys
+``tilt``/``tilt_axis``/``shift``/``shift_direction`` that misplace the true surface
+against its estimate (Eq. 12, :meth:`Surface.moved`).
 """
 
 from __future__ import annotations
 
-import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import InvalidSurface
-from ..validation import check_kind_table
+from ..kernels import layout
+from ..validation import check_kind_table, real, shown, vector
 
 _SIDES = ("outside", "inside")
 
 
 def _vector3(value, name: str, kind: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise InvalidSurface(f"{kind}: {name} must be 3 numbers, got {value!r}") from None
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise InvalidSurface(f"{kind}: {name} must be 3 finite numbers, got {value!r}")
-    return arr
+    return vector(value, f"{kind}: {name}", 3, error=InvalidSurface)
 
 
 def _radius(value, kind: str) -> float:
-    # numbers.Real admits numpy scalars (np.int64, np.float32), which the check
-    # isinstance(value, (int, float)) refused with a "must be positive" message.
-    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
-            or not np.isfinite(value) or value <= 0):
-        raise InvalidSurface(f"{kind}: radius must be a positive number [m], got {value!r}")
-    return float(value)
+    return real(value, f"{kind}: radius [m]", positive=True, error=InvalidSurface)
+
+
+def _freeze(surface, **fields) -> None:
+    for name, value in fields.items():
+        object.__setattr__(surface, name, value)
 
 
 def _side(value: str, kind: str) -> float:
@@ -75,9 +60,20 @@ class Surface(ABC):
     def hessian(self, p: np.ndarray) -> np.ndarray:
         """∇²φ(p) (3 x 3), symmetric."""
 
+    def terms(self, p: np.ndarray, pdot: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """(φ(p), ∇φ(p), ∇²φ(p) ṗ): so Ḋ_i = (∇²φ ṗ)ᵀ and ṗᵀ∇²φ ṗ = ṗᵀ(∇²φ ṗ) (Eq. 3).
+
+        A kind may override it with a form that needs no 3 x 3 Hessian.
+        """
+        return self.value(p), self.gradient(p), self.hessian(p) @ pdot
+
     @abstractmethod
     def spec(self) -> dict:
         """The surface as a scenario-file table (``kind`` plus parameters)."""
+
+    def kernel_record(self) -> layout.KernelRecord | None:
+        """The compiled kernels' record (``layout.SURF_*``), or None (no compiled form)."""
+        return None
 
     @property
     def reference_point(self) -> np.ndarray:
@@ -131,8 +127,7 @@ class Plane(Surface):
         n = _vector3(normal, "normal", "plane")
         if np.linalg.norm(n) < 1e-12:
             raise InvalidSurface(f"plane: normal must be non-zero, got {list(normal)}")
-        object.__setattr__(self, "point", p0)
-        object.__setattr__(self, "normal", n)
+        _freeze(self, point=p0, normal=n)
 
     def value(self, p):
         """φ(p) = nᵀ (p - p0)."""
@@ -145,6 +140,16 @@ class Plane(Surface):
     def hessian(self, p):
         """∇²φ = 0."""
         return np.zeros((3, 3))
+
+    def terms(self, p, pdot):
+        """(nᵀ(p - p0), n, 0)."""
+        return self.value(p), self.normal.copy(), np.zeros(3)
+
+    def kernel_record(self):
+        """[n, p0, nᵀp0, ‖n‖]."""
+        n = self.normal
+        return layout.KernelRecord(layout.SURF_PLANE, (*n, *self.point, float(n @ self.point),
+                                                       float(np.linalg.norm(n))))
 
     def spec(self):
         """Scenario table of the plane."""
@@ -182,9 +187,7 @@ class Sphere(Surface):
         c = _vector3(center, "center", "sphere")
         radius = _radius(radius, "sphere")
         _side(side, "sphere")
-        object.__setattr__(self, "center", c)
-        object.__setattr__(self, "radius", radius)
-        object.__setattr__(self, "side", side)
+        _freeze(self, center=c, radius=radius, side=side)
 
     @property
     def _sign(self) -> float:
@@ -194,7 +197,7 @@ class Sphere(Surface):
         d = np.asarray(p, dtype=float) - self.center
         rho = float(np.sqrt(d @ d))
         if rho < 1e-12:
-            raise InvalidSurface("sphere: φ is not differentiable at the centre")
+            raise InvalidSurface(layout.SURFACE_FAILURES[layout.SURFACE_AT_CENTRE])
         return d, rho
 
     def value(self, p):
@@ -212,6 +215,17 @@ class Sphere(Surface):
         d, rho = self._radial(p)
         u = d / rho
         return -self._sign * (np.eye(3) - np.outer(u, u)) / rho
+
+    def terms(self, p, pdot):
+        """(±(R - ρ), ∓u, ∓(ṗ - u uᵀṗ)/ρ)."""
+        d, rho = self._radial(p)
+        u = d / rho
+        sign = self._sign
+        return sign * (self.radius - rho), -sign * u, -sign * (pdot - u * (u @ pdot)) / rho
+
+    def kernel_record(self):
+        """[c, R, sign]."""
+        return layout.KernelRecord(layout.SURF_SPHERE, (*self.center, self.radius, self._sign))
 
     def spec(self):
         """Scenario table of the sphere."""
@@ -256,10 +270,7 @@ class Cylinder(Surface):
             raise InvalidSurface(f"cylinder: axis must be non-zero, got {list(axis)}")
         radius = _radius(radius, "cylinder")
         _side(side, "cylinder")
-        object.__setattr__(self, "point", c)
-        object.__setattr__(self, "axis", a / norm)
-        object.__setattr__(self, "radius", radius)
-        object.__setattr__(self, "side", side)
+        _freeze(self, point=c, axis=a / norm, radius=radius, side=side)
 
     @property
     def _sign(self) -> float:
@@ -270,7 +281,7 @@ class Cylinder(Surface):
         w = d - (self.axis @ d) * self.axis
         rho = float(np.sqrt(w @ w))
         if rho < 1e-12:
-            raise InvalidSurface("cylinder: φ is not differentiable on the axis")
+            raise InvalidSurface(layout.SURFACE_FAILURES[layout.SURFACE_ON_AXIS])
         return w, rho
 
     def value(self, p):
@@ -290,6 +301,20 @@ class Cylinder(Surface):
         projector = np.eye(3) - np.outer(self.axis, self.axis)
         return -self._sign * (projector - np.outer(u, u)) / rho
 
+    def terms(self, p, pdot):
+        """(±(R - ρ), ∓u, ∓(P ṗ - u uᵀṗ)/ρ) with P = I - a aᵀ."""
+        w, rho = self._radial(p)
+        u = w / rho
+        sign = self._sign
+        along = self.axis * (self.axis @ pdot)
+        return (sign * (self.radius - rho), -sign * u,
+                -sign * (pdot - along - u * (u @ pdot)) / rho)
+
+    def kernel_record(self):
+        """[p0, a, R, sign]."""
+        return layout.KernelRecord(layout.SURF_CYLINDER, (*self.point, *self.axis, self.radius,
+                                                          self._sign))
+
     def spec(self):
         """Scenario table of the cylinder."""
         return {"kind": "cylinder", "point": self.point.tolist(), "axis": self.axis.tolist(),
@@ -305,12 +330,98 @@ class Cylinder(Surface):
         return Cylinder(self.point + translation, rotation @ self.axis, self.radius, self.side)
 
 
+@dataclass(frozen=True, eq=False)
+class Ellipsoid(Surface):
+    """Ellipsoid of centre c, semi-axes a along the columns of R: φ = ±(ℓ/2)(1 - uᵀu).
+
+    u = Λ⁻¹ Rᵀ (p - c) with Λ = diag(a), and ℓ = (a₁a₂a₃)^⅓ [m] makes φ a length: for equal
+    semi-axes R it is (R² - ‖p - c‖²)/(2R), which has the zero set and the unit gradient of
+    the :class:`Sphere` at the surface. ``side`` as for :class:`Sphere` (``"outside"``: a
+    solid ellipsoid, φ > 0 inside it). φ is smooth everywhere; ∇²φ = ∓ℓ R Λ⁻² Rᵀ.
+
+    Attributes:
+        center: Centre c [m].
+        semi_axes: Semi-axes a > 0 [m] (3), along R's columns.
+        rotation: R (3 x 3), the axes' orientation in the world.
+        side: ``"outside"`` or ``"inside"``.
+    """
+
+    center: np.ndarray
+    semi_axes: np.ndarray
+    rotation: np.ndarray
+    side: str
+    kind = "ellipsoid"
+
+    def __init__(self, center: Sequence[float], semi_axes: Sequence[float],
+                 rotation: Sequence[Sequence[float]] | None = None,
+                 rpy: Sequence[float] | None = None, side: str = "outside"):
+        c = _vector3(center, "center", "ellipsoid")
+        a = vector(semi_axes, "ellipsoid: semi_axes [m]", 3, positive=True, error=InvalidSurface)
+        if rotation is not None and rpy is not None:
+            raise InvalidSurface("ellipsoid: give rotation (3 x 3) or rpy [deg], not both")
+        if rpy is not None:
+            R = pin.rpy.rpyToMatrix(np.radians(_vector3(rpy, "rpy [deg]", "ellipsoid")))
+        else:
+            R = np.eye(3) if rotation is None else _rotation(rotation)
+        sign = _side(side, "ellipsoid")
+        scale = float(np.prod(a) ** (1.0 / 3.0))  # ℓ
+        _freeze(self, center=c, semi_axes=a, rotation=R, side=side, _half=0.5 * sign * scale,
+                _K=sign * scale * (R / a**2) @ R.T)  # ±ℓ/2 and K = ±ℓ R Λ⁻² Rᵀ
+
+    def value(self, p):
+        """φ = ±(ℓ/2)(1 - uᵀu) = ±ℓ/2 - dᵀK d/2 with d = p - c."""
+        d = np.asarray(p, dtype=float) - self.center
+        return float(self._half - 0.5 * d @ self._K @ d)
+
+    def gradient(self, p):
+        """∇φ = -K (p - c)."""
+        return -self._K @ (np.asarray(p, dtype=float) - self.center)
+
+    def hessian(self, p):
+        """∇²φ = -K = ∓ℓ R Λ⁻² Rᵀ."""
+        return -self._K.copy()
+
+    def kernel_record(self):
+        """[c, K (row-major), ±ℓ/2]."""
+        return layout.KernelRecord(layout.SURF_ELLIPSOID, (*self.center, *self._K.ravel(),
+                                                           self._half))
+
+    def spec(self):
+        """Scenario table of the ellipsoid."""
+        return {"kind": "ellipsoid", "center": self.center.tolist(),
+                "semi_axes": self.semi_axes.tolist(), "rotation": self.rotation.tolist(),
+                "side": self.side}
+
+    @property
+    def reference_point(self):
+        """The centre c."""
+        return self.center.copy()
+
+    def moved(self, rotation, translation):
+        """Ellipsoid of centre c + d and axes R_tilt R."""
+        return Ellipsoid(self.center + translation, self.semi_axes, rotation @ self.rotation,
+                         side=self.side)
+
+
+def _rotation(value) -> np.ndarray:
+    try:
+        R = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        R = np.zeros(0)
+    if (R.shape != (3, 3) or not np.all(np.isfinite(R))
+            or np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0):
+        raise InvalidSurface(f"ellipsoid: rotation must be a 3 x 3 rotation matrix (RᵀR = I, "
+                             f"det R = +1), got {shown(value)}")
+    return R
+
+
 SURFACE_KINDS: dict[str, type[Surface]] = {"plane": Plane, "sphere": Sphere,
-                                           "cylinder": Cylinder}
+                                           "cylinder": Cylinder, "ellipsoid": Ellipsoid}
 _SURFACE_KEYS = {"plane": ("point", "normal"), "sphere": ("center", "radius", "side"),
-                 "cylinder": ("point", "axis", "radius", "side")}
+                 "cylinder": ("point", "axis", "radius", "side"),
+                 "ellipsoid": ("center", "semi_axes", "rotation", "rpy", "side")}
 _REQUIRED_KEYS = {"plane": ("point", "normal"), "sphere": ("center", "radius"),
-                  "cylinder": ("point", "axis", "radius")}
+                  "cylinder": ("point", "axis", "radius"), "ellipsoid": ("center", "semi_axes")}
 
 
 MOTION_KEYS = ("tilt", "tilt_axis", "shift", "shift_direction")
@@ -328,9 +439,7 @@ def rotation_about(axis: Sequence[float], angle_deg: float) -> np.ndarray:
     norm = float(np.linalg.norm(a))
     if norm < 1e-12:
         raise InvalidSurface(f"tilt: tilt_axis must be non-zero, got {list(axis)}")
-    if (isinstance(angle_deg, bool) or not isinstance(angle_deg, numbers.Real)
-            or not np.isfinite(angle_deg)):
-        raise InvalidSurface(f"tilt must be a finite angle [deg], got {angle_deg!r}")
+    angle_deg = real(angle_deg, "tilt [deg]", error=InvalidSurface)
     k = a / norm
     th = np.radians(float(angle_deg))
     K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
@@ -349,10 +458,8 @@ def _motion(surface: Surface, spec: Mapping) -> Surface:
                                  "applies only to a scalar shift")
         d = _vector3(shift, "shift", kind)
     else:
-        if (isinstance(shift, bool) or not isinstance(shift, numbers.Real)
-                or not np.isfinite(shift)):
-            raise InvalidSurface(f"{kind}: shift must be a distance [m] or 3 numbers, got "
-                                 f"{shift!r}")
+        shift = real(shift, f"{kind}: shift [m] (a distance, or 3 numbers)",
+                     error=InvalidSurface)
         default = (surface.normal if isinstance(surface, Plane) else (0.0, 0.0, 1.0))
         u = _vector3(spec.get("shift_direction", default), "shift_direction", kind)
         if np.linalg.norm(u) < 1e-12:
@@ -439,9 +546,7 @@ class SurfaceStack:
         D = np.empty((self.m, 3))
         Ddot = np.empty((self.m, 3))
         for i, s in enumerate(self.surfaces):
-            phi[i] = s.value(p)
-            D[i] = s.gradient(p)
-            Ddot[i] = s.hessian(p) @ pdot
+            phi[i], D[i], Ddot[i] = s.terms(p, pdot)
         return phi, D, Ddot
 
     def closest_point(self, p: np.ndarray, iterations: int = 50) -> np.ndarray:

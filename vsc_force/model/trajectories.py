@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInput
+from ..kernels import layout
 from ..validation import check_kind_table
 
 
@@ -68,6 +69,17 @@ class Trajectory(ABC):
         """The same trajectory plus a constant offset."""
         return _Shifted(self, np.asarray(offset, dtype=float))
 
+    def kernel_record(self) -> layout.KernelRecord | None:
+        """The compiled step's record (``layout.TRAJ_*``), or None: evaluated in Python.
+
+        Its floats are a constant shift (dim) and then the kind's parameters.
+        """
+        return None
+
+    def _record(self, code: int, params, ints=()) -> layout.KernelRecord:
+        floats = np.concatenate([np.zeros(self.dim), np.asarray(params, dtype=float).ravel()])
+        return layout.KernelRecord(code, tuple(floats.tolist()), tuple(int(i) for i in ints))
+
 
 class _Shifted(Trajectory):
     def __init__(self, base: Trajectory, offset: np.ndarray):
@@ -76,6 +88,14 @@ class _Shifted(Trajectory):
     def __call__(self, t):
         x, dx, ddx = self.base(t)
         return x + self.offset, dx, ddx
+
+    def kernel_record(self):
+        """The base's record with this offset added to its shift."""
+        base = layout.record_of(self.base)
+        if base is None:
+            return None
+        shift = np.asarray(base.floats[:self.dim]) + self.offset
+        return base._replace(floats=(*shift.tolist(), *base.floats[self.dim:]))
 
 
 class Cosine(Trajectory):
@@ -102,6 +122,11 @@ class Cosine(Trajectory):
         a, w = self.amplitude, self.omega
         return self.offset + a * c, -a * w * s, -a * w * w * c
 
+    def kernel_record(self):
+        """[shift, offset, amplitude, ω, phase]."""
+        return self._record(layout.TRAJ_COSINE, [self.offset, self.amplitude, self.omega,
+                                                 self.phase])
+
 
 class Constant(Trajectory):
     """A constant value (a number is repeated on every one of ``dim`` components)."""
@@ -114,6 +139,10 @@ class Constant(Trajectory):
     def __call__(self, t):
         """Value and (zero) derivatives."""
         return self.c.copy(), self._zero.copy(), self._zero.copy()
+
+    def kernel_record(self):
+        """[shift, value]."""
+        return self._record(layout.TRAJ_CONSTANT, self.c)
 
 
 class Circle(Trajectory):
@@ -177,6 +206,11 @@ class Circle(Trajectory):
         ddx[j] = -R * s * dth * dth + R * c * ddth
         return x, dx, ddx
 
+    def kernel_record(self):
+        """[shift, center, radius, period, phase, ramp]; ints: the two axes."""
+        return self._record(layout.TRAJ_CIRCLE, [*self.center, self.radius, self.period,
+                                                 self.phase, self.ramp], self.axes)
+
 
 class MinimumJerk(Trajectory):
     """Minimum-jerk motion from ``start`` to ``goal`` over [t0, t0 + duration].
@@ -207,6 +241,11 @@ class MinimumJerk(Trajectory):
         ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
         dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
         return self.start + d * s, d * ds, d * dds
+
+    def kernel_record(self):
+        """[shift, start, goal, duration, t0]."""
+        return self._record(layout.TRAJ_MINJERK, [*self.start, *self.goal, self.duration,
+                                                  self.t0])
 
 
 class Table(Trajectory):
@@ -263,6 +302,17 @@ class Table(Trajectory):
             return np.asarray(x, float), np.zeros(self.dim), np.zeros(self.dim)
         return (np.asarray(self._spline(t), float), np.asarray(self._spline(t, 1), float),
                 np.asarray(self._spline(t, 2), float))
+
+    def kernel_record(self):
+        """[shift, breakpoints x_i, coefficients c[k, i, :] of (t - x_i)^(3-k)].
+
+        Ints: the number of breakpoints. None for a spline of another shape.
+        """
+        c = self._spline.c
+        if c.ndim != 3 or c.shape[0] != 4 or c.shape[2] != self.dim or self._spline.axis != 0:
+            return None
+        return self._record(layout.TRAJ_TABLE, [*self._spline.x, *np.ascontiguousarray(c)
+                                                .ravel()], (len(self._spline.x),))
 
 
 TRAJECTORY_KINDS = {
