@@ -21,6 +21,7 @@ import pytest
 from vsc_force import (
     ConstraintCoordinates,
     Cylinder,
+    Ellipsoid,
     JointCoordinate,
     Plane,
     PositionCoordinate,
@@ -87,7 +88,7 @@ CASES = (
     Case("kinova", "j2s6s200_end_effector", rpy=False,
          joints=("j2s6s200_joint_4", "j2s6s200_joint_5", "j2s6s200_joint_6")),
 )
-SURFACE_KINDS = ("plane", "sphere", "cylinder", "two-planes")
+SURFACE_KINDS = ("plane", "sphere", "cylinder", "ellipsoid", "two-planes")
 
 
 def robot_of(request, case: Case) -> Robot:
@@ -174,6 +175,13 @@ def surfaces_through(p: np.ndarray, kind: str, rng: np.random.Generator,
         surface = Cylinder(point=point, axis=rng.uniform(0.5, 2.0) * axis, radius=radius,
                            side=side)
         return SurfaceStack([surface]), u[None]
+    if kind == "ellipsoid":
+        axes, u = rng.uniform(0.2, 1.0, 3), random_unit(rng, planar)
+        R = pin.rpy.rpyToMatrix(np.array([0.0, 0.0, rng.uniform(-3, 3)]) if planar
+                                else rng.uniform(-3, 3, 3))
+        n = R @ (u / axes)
+        return (SurfaceStack([Ellipsoid(p - R @ (axes * u), axes, R, side=side)]),
+                (n / np.linalg.norm(n))[None])
     if kind == "two-planes":
         n1 = random_unit(rng, planar)
         while True:

@@ -19,7 +19,7 @@ from .model.coordinates import (
 from .model.disturbances import ConstantDisturbance, SineDisturbance
 from .model.forces import ForceSelection
 from .model.robot import Robot
-from .model.surfaces import Cylinder, Plane, Sphere, SurfaceStack
+from .model.surfaces import Cylinder, Ellipsoid, Plane, Sphere, SurfaceStack
 from .model.trajectories import Circle, Constant, Cosine, MinimumJerk, Table
 from .plant.front import Plant
 from .scenarios.experiment import Experiment, build_experiment
@@ -37,6 +37,7 @@ __all__ = [
     "ConstraintCoordinates",
     "Cosine",
     "Cylinder",
+    "Ellipsoid",
     "Experiment",
     "ForceSelection",
     "Gains",

@@ -235,8 +235,11 @@ class _Ramp(Trajectory):
 
 @needs_numba
 def test_trajectory_kernel_matches_python(stroke_table):
+    from vsc_force.kernels import layout
     from vsc_force.kernels import step_kernels as kernels
-    from vsc_force.kernels.packing import _Builder, _trajectory
+    from vsc_force.kernels.packing import _trajectory
+
+    kernels.ensure_compiled()
 
     trajectories = [
         Cosine([0.1, -0.2], [0.3, 0.1], [1.0, 2.5], [0.0, 0.4]),
@@ -250,16 +253,15 @@ def test_trajectory_kernel_matches_python(stroke_table):
     ]
     times = [-0.1, 0.0, 0.125, 0.25, 0.3, 0.5, 0.77, 1.0, 1.3, 2.5, 3.0]
     for traj in trajectories:
-        b = _Builder()
-        record = _trajectory(traj, b)
-        assert record[0] != kernels.TRAJ_EXTERNAL
-        ipar = np.array(b.i + list(record), dtype=np.int64)
-        fpar = np.array(b.f or [0.0])
+        ints, floats = _trajectory(traj)
+        assert ints[0] != layout.TRAJ_EXTERNAL
+        ipar = np.array([7, *ints], dtype=np.int64)  # the record at an offset
+        fpar = np.array([0.0, 0.0, *floats])
         out = np.zeros((3, traj.dim))
         for t in times:
             if t < 0 and isinstance(traj, Circle) and traj.ramp == 0:
                 continue  # Circle.angle divides by the zero ramp there (ZeroDivisionError)
-            kernels.trajectory(t, ipar, fpar, len(b.i), out[0], out[1], out[2])
+            kernels.trajectory(t, ipar, fpar, 1, 2, out[0], out[1], out[2])
             for got, want in zip(out, traj(t), strict=True):
                 assert np.allclose(got, want, rtol=1e-12, atol=1e-12), (traj, t, got, want)
 

@@ -42,12 +42,13 @@ def jit_available() -> tuple[bool, str]:
 
 
 # ---------------------------------------------------------------- compilation and cache
-_HASHED_SOURCES = ("primitives.py", "layout.py")
-"""The kernel modules whose functions and constants other kernel files compile in."""
+_HASHED = ("primitives.py", "layout.py", "plant_layout.py", "plant_solve.py")
+"""The kernel modules whose functions or constants are compiled into kernels of other
+files (numba notices a change of a kernel's own file by itself)."""
 
 
 def kernel_sources_hash(sources: Sequence[bytes] | None = None) -> str:
-    """SHA-256 prefix of the shared kernel sources (``primitives.py``, ``layout.py``).
+    """SHA-256 prefix of the shared kernel sources (the files of ``_HASHED``).
 
     numba's ``cache=True`` checks only the source of the file that defines a function,
     not of the functions it calls from other files: this hash is put in the cache
@@ -58,8 +59,7 @@ def kernel_sources_hash(sources: Sequence[bytes] | None = None) -> str:
         sources: The files' bytes (for tests); default the installed files.
     """
     if sources is None:
-        here = Path(__file__).parent
-        sources = [(here / name).read_bytes() for name in _HASHED_SOURCES]
+        sources = [(Path(__file__).parent / name).read_bytes() for name in _HASHED]
     digest = hashlib.sha256()
     for data in sources:
         digest.update(len(data).to_bytes(8, "little"))
