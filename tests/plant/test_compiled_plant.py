@@ -24,7 +24,7 @@ from vsc_force.kernels import plant_stage as plant_kernel
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
 from vsc_force.model.disturbances import CallableDisturbance, ConstantDisturbance, SineDisturbance
 from vsc_force.model.robot import Robot
-from vsc_force.model.surfaces import Cylinder, Plane, Sphere
+from vsc_force.model.surfaces import Cylinder, Ellipsoid, Plane, Sphere
 from vsc_force.plant.front import Plant
 
 SAMPLE = 0.00125
@@ -100,6 +100,14 @@ def surfaces_through(kind, p, rng):
         return [Sphere(p - 0.3 * n1, 0.3)]
     if kind == "cylinder":
         return [Cylinder(p + 0.25 * n1, np.cross(n1, n2), 0.25, side="inside")]
+    if kind == "ellipsoid":  # an egg touched at a point off its axes
+        R = pin.rpy.rpyToMatrix(rng.uniform(-3, 3, 3))
+        axes = np.array([0.35, 0.2, 0.12])
+        u = unit(rng)
+        return [Ellipsoid(p - R @ (axes * u), axes, R)]
+    if kind == "plane+ellipsoid":
+        axes = np.array([0.3, 0.2, 0.25])
+        return [Plane(p, n1), Ellipsoid(p + axes * n2, axes, side="inside")]
     if kind == "plane+sphere":
         return [Plane(p, n1), Sphere(p + 0.2 * n2, 0.2, side="inside")]
     if kind == "three":
@@ -119,8 +127,9 @@ def pushing_start(robot, frame, kind, rng, push=30.0):
 
 # ---------------------------------------------------------------------------- agreement
 ARM_CASES = [(name, kind) for name in ("panda", "ur5", "kinova")
-             for kind in ("plane", "sphere", "cylinder")]
-ARM_CASES += [("panda", "plane+sphere"), ("ur5", "three"), ("kinova", "plane+sphere")]
+             for kind in ("plane", "sphere", "cylinder", "ellipsoid")]
+ARM_CASES += [("panda", "plane+sphere"), ("ur5", "three"), ("kinova", "plane+sphere"),
+              ("ur5", "plane+ellipsoid")]
 
 
 @needs_numba
@@ -239,7 +248,8 @@ def test_dynamics_agree(robots, name):
 @needs_numba
 def test_kinematics_match_pinocchio(robots):
     """p, J, p̈_free from the ABA's buffers equal Pinocchio's frame quantities."""
-    from vsc_force.kernels.plant_stage import _ACC, _O_J, _P, _PDOT
+    from vsc_force.kernels import plant_solve
+    from vsc_force.kernels.plant_layout import F_ACC, F_P, F_PDOT, O_J
 
     rng = np.random.default_rng(17)
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -257,18 +267,18 @@ def test_kinematics_match_pinocchio(robots):
             plant.advance(0.0, q, v, tau, 1e-4, 1)  # leaves the last stage's buffers
             q4, v4 = K.qb.copy(), K.vb.copy()  # the next substep's first stage inputs
             pin.aba(model, plant._data, q4, v4, tau, pin.Convention.WORLD)
-            code = plant_kernel._contact(K.ptrs, K.fw, K.iw, v4)
+            code = plant_solve.contact(K.ptrs, K.fw, K.iw, v4)
             assert code == 0
             a = pin.aba(model, data, q4, v4, tau)
             pin.forwardKinematics(model, data, q4, v4, a)
             pin.updateFramePlacement(model, data, fid)
             J = pin.computeFrameJacobian(model, data, q4, fid, lwa)[:3]
             acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
-            nv, o = robot.nv, int(K.iw[_O_J])
-            assert close(K.fw[_P:_P + 3], data.oMf[fid].translation)
+            nv, o = robot.nv, int(K.iw[O_J])
+            assert close(K.fw[F_P:F_P + 3], data.oMf[fid].translation)
             assert close(K.fw[o:o + 3 * nv].reshape(3, nv), J)
-            assert close(K.fw[_PDOT:_PDOT + 3], J @ v4)
-            assert close(K.fw[_ACC:_ACC + 3], acc, 1e-11)
+            assert close(K.fw[F_PDOT:F_PDOT + 3], J @ v4)
+            assert close(K.fw[F_ACC:F_ACC + 3], acc, 1e-11)
 
 
 @needs_numba
@@ -290,7 +300,9 @@ def test_integration_matches_pin_integrate(robots):
 
 @needs_numba
 def test_dependent_rows_project_like_pinv():
-    from vsc_force.kernels.plant_stage import _tangential
+    from vsc_force.kernels import primitives
+
+    primitives.ensure_compiled()
 
     rng = np.random.default_rng(8)
     for _ in range(20):
@@ -298,7 +310,8 @@ def test_dependent_rows_project_like_pinv():
         for D in (np.array([a, 2.0 * a]), np.array([a, b, a - 3.0 * b]),
                   np.array([a, -a, 0.5 * a])):
             vt = np.zeros(3)
-            _tangential(D, np.arange(len(D)), len(D), pdot, vt)
+            primitives.tangential_velocity(D, np.arange(len(D)), len(D), pdot, np.zeros((3, 3)),
+                                           vt)
             ref = pdot - np.linalg.pinv(D) @ (D @ pdot)
             np.testing.assert_allclose(vt, ref, atol=1e-12)
 
