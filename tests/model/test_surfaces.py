@@ -252,11 +252,11 @@ def test_unknown_surface_kind_lists_the_kinds():
     assert isinstance(err.value, VscForceError)
     message = str(err.value)
     assert "'cone'" in message
-    assert all(f"'{k}'" in message for k in ("plane", "sphere", "cylinder"))
+    assert all(f"'{k}'" in message for k in ("plane", "sphere", "cylinder", "ellipsoid"))
 
 
 def test_non_string_surface_kind_is_refused():
-    with pytest.raises(InvalidSurface, match=r"\['plane'\].*'cylinder', 'plane', 'sphere'"):
+    with pytest.raises(InvalidSurface, match=r"\['plane'\].*'cylinder', 'ellipsoid', 'plane', 'sphere'"):
         surface_from_spec({"kind": ["plane"]})
     with pytest.raises(InvalidSurface, match=r"table"):
         surface_from_spec("plane")

@@ -18,7 +18,8 @@ import pytest
 from vsc_force import Plane, Scenario, Sphere, SurfaceStack, build_experiment
 from vsc_force.cli import main
 from vsc_force.exceptions import InvalidCoordinates, InvalidSurface
-from vsc_force.model.coordinates import ConstraintCoordinates, default_coordinates
+from vsc_force.model.coordinates import ConstraintCoordinates
+from vsc_force.model.default_psi import default_coordinates
 from vsc_force.model.surfaces import rotation_about, surface_from_spec
 from vsc_force.model.trajectories import Circle
 from vsc_force.scenarios.schema import builtin_names

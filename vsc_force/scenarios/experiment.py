@@ -9,7 +9,7 @@ verdicts (Eq. 20, Eq. 26, Theorem 2) without simulating.
 
 The start: ``initial.q`` names joint values (the others neutral); Ψ is the scenario's
 ``controller.coordinates`` or, for ``"default"``, the arm default of
-:func:`~vsc_force.coordinates.default_coordinates` built at that guess on the estimated
+:func:`~vsc_force.model.default_psi.default_coordinates` built at that guess on the estimated
 model and surfaces. The guess is projected onto the true surfaces by Newton's method on
 Eq. (6), holding Ψ at its value at the guess (``trajectory.position.origin = "start"``,
 the trajectory then starts at the projected Ψ(q0)) or at r_pd(0) + e_p(0) (absolute).
@@ -42,12 +42,8 @@ from ..control.certificates import (
 )
 from ..control.controller import Gains, VscController
 from ..exceptions import AssumptionViolated, ScenarioError, VscForceError
-from ..model.coordinates import (
-    ConstraintCoordinates,
-    Coordinate,
-    coordinate_from_spec,
-    default_coordinates,
-)
+from ..model.coordinates import ConstraintCoordinates, Coordinate, coordinate_from_spec
+from ..model.default_psi import default_coordinates
 from ..model.disturbances import disturbance_from_spec
 from ..model.forces import ForceSelection
 from ..model.robot import Robot
