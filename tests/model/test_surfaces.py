@@ -256,7 +256,8 @@ def test_unknown_surface_kind_lists_the_kinds():
 
 
 def test_non_string_surface_kind_is_refused():
-    with pytest.raises(InvalidSurface, match=r"\['plane'\].*'cylinder', 'ellipsoid', 'plane', 'sphere'"):
+    kinds = r"'cylinder', 'ellipsoid', 'plane', 'sphere'"
+    with pytest.raises(InvalidSurface, match=r"\['plane'\].*" + kinds):
         surface_from_spec({"kind": ["plane"]})
     with pytest.raises(InvalidSurface, match=r"table"):
         surface_from_spec("plane")
