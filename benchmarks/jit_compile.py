@@ -4,7 +4,8 @@ Run as ``python benchmarks/jit_compile.py``.
 
 Each measurement is a fresh interpreter. ``cold``: an empty numba cache directory
 (``NUMBA_CACHE_DIR``, so the package's own cache is not touched): the kernel is compiled.
-``cached``: the same directory again: the kernel is loaded from disk. Reported [s]: the
+``cached``: the same directory again: the kernel is loaded from disk (from its
+``numba-<hash>`` subdirectory, :func:`vsc_force.kernels.jit.kernel_cache_dir`). Reported [s]: the
 numba import, the package import (with whatever the plant compiles on import), the
 controller kernel's import (compile or load), building the ``ums2_paper`` experiment
 (scenario, models, packing), its first controller step, a first 10 ms closed-loop run
@@ -30,7 +31,8 @@ t1 = time.perf_counter()
 import vsc_force as vf
 from vsc_force.scenarios.experiment import build_experiment
 t2 = time.perf_counter()
-import vsc_force.kernels.step_kernels
+from vsc_force.kernels import step_kernels
+step_kernels.ensure_compiled()
 t3 = time.perf_counter()
 ex = build_experiment(vf.Scenario.load("ums2_paper"))
 t4 = time.perf_counter()
