@@ -1,14 +1,16 @@
-"""The compiled fast path of the controller step (numba, optional).
+"""The compiled (numba) layer: the only numba code of the package.
 
 :func:`build_fast_step` gives a controller its compiled step when numba is installed
-(the extra ``fast``), ``VSC_FORCE_NO_JIT`` is not set and every part of the controller is
-supported (see :mod:`vsc_force.kernels.packing`); otherwise it says why not, and the
-controller keeps its numpy path. Both paths are tested against the literal Eqs. (21)-(25)
-of :func:`vsc_force.controller.reference_torque`.
+(the extra ``fast``), ``VSC_FORCE_NO_JIT`` is not set and every part of the controller has
+a kernel record; otherwise it says why not, and the controller keeps its numpy path.
 
-Modules: :mod:`~vsc_force.kernels.step_kernels` (the numba kernel and its array layout),
-:mod:`~vsc_force.kernels.packing` (a controller into that layout),
-:mod:`~vsc_force.control.compiled` (the Pinocchio calls and the kernel call).
+Modules: :mod:`~vsc_force.kernels.layout` (kind codes, record strides, named segments),
+:mod:`~vsc_force.kernels.primitives` (the shared math: surface terms, small LU, contact
+Jacobian, tangential velocity), :mod:`~vsc_force.kernels.step_kernels` (the controller
+step) with :mod:`~vsc_force.kernels.packing` (a controller into its arrays),
+:mod:`~vsc_force.kernels.plant_layout`, :mod:`~vsc_force.kernels.plant_solve` and
+:mod:`~vsc_force.kernels.plant_stage` (the plant's RK4 stage), :mod:`~vsc_force.kernels.jit`
+(availability, lazy compilation, the cache key). docs/adding_a_kind.md has the recipe.
 """
 
 from __future__ import annotations
