@@ -37,11 +37,8 @@ kernel = LazyKernels(globals())
 # ---------------------------------------------------------------- ipar header
 STEP = Layout(arrays=("f", "w"))
 """ipar's header: scalars, then the offsets of the ipar/fpar segments and W's regions."""
-H_NV = STEP.scalar("nv")
-H_NQ = STEP.scalar("nq")
-H_M = STEP.scalar("m")
-H_KIND = STEP.scalar("kind")          # KIND_*
-H_SEL = STEP.scalar("selection")      # SEL_*
+H_NV, H_NQ, H_M = STEP.scalar("nv"), STEP.scalar("nq"), STEP.scalar("m")
+H_KIND, H_SEL = STEP.scalar("kind"), STEP.scalar("selection")   # KIND_*, SEL_*
 H_NSLOT = STEP.scalar("slots")        # frames read: slot 0 is the contact frame
 H_SURF_I = STEP.segment("i", "surface codes")         # m SURF_* codes
 H_SURF_F = STEP.segment("f", "surfaces")              # m records of SURF_STRIDE
@@ -61,14 +58,10 @@ H_SEL_F = STEP.segment("f", "selection directions")   # T (m x 3) for SEL_DIRECT
 
 KIND_VSC, KIND_NOMINAL, KIND_NONE = 0, 1, 2
 SEL_NORMAL, SEL_DIRECTION = 0, 1
-
 SLOT_FSTRIDE = 12  # local rotation (row-major), local translation
 MAX_SLOTS = 4      # the rotation tuple always has this length (one compiled signature)
 
-# vsc_step's status: SURFACE_OK, a surface failure code (layout.SURFACE_FAILURES), or:
-STATUS_OK, STATUS_NOT_FINITE = SURFACE_OK, 3
-
-# ---------------------------------------------------------------- regions of W
+STATUS_OK, STATUS_NOT_FINITE = SURFACE_OK, 3  # vsc_step: these or a layout.SURFACE_* code
 ROW_SIZES: dict[str, tuple[int, int, int, int]] = {}
 """Rows of each region of W as (a, b, c, d): a + b nv + c m + d NSLOT."""
 
@@ -79,10 +72,9 @@ def _rows(name: str, a: int = 0, nv: int = 0, m: int = 0, slots: int = 0) -> int
 
 
 R_JQ, R_DJQ, R_LU = _rows("Jq", nv=1), _rows("dJq", nv=1), _rows("LU", nv=1)
-R_JL, R_DJL = _rows("J_lin", a=3), _rows("dJ_lin", a=3)
+R_JL, R_DJL, R_ROT = _rows("J_lin", a=3), _rows("dJ_lin", a=3), _rows("rotation", a=3)
 R_JA, R_DJA, R_RF = _rows("J_ang", slots=3), _rows("dJ_ang", slots=3), _rows("R", slots=3)
 R_D, R_DD, R_TD = _rows("D", m=1), _rows("dD", m=1), _rows("TD", m=1)
-R_ROT = _rows("rotation", a=3)
 (R_R, R_RDOT, R_P, R_PDOT, R_PIV, R_A, R_B, R_TMP, R_TAU1, R_T1, R_TAU, R_S, R_RDEQ,
  R_RDDEQ, R_RPD, R_DRPD, R_DDRPD, R_FD, R_FD1, R_FD2, R_EP, R_DEP, R_EF, R_INT, R_LEF,
  R_UNIT, R_FH, R_Y, R_SC, R_V3) = (_rows(name, a=1) for name in (
@@ -94,13 +86,13 @@ SC_LAST_T, SC_HAS_LAST, SC_EPS = 0, 1, 2   # entries of the scalar row R_SC
 
 @kernel
 def _norm(x, n):
+    """‖x[:n]‖."""
     acc = 0.0
     for i in range(n):
         acc += x[i] * x[i]
     return math.sqrt(acc)
 
 
-# ---------------------------------------------------------------- rotations
 @kernel
 def matrix_to_rpy(R, out):
     """``pin.rpy.matrixToRpy``: Eigen's eulerAngles(2, 1, 0) reversed, pitch in [-π/2, π/2]."""
@@ -125,7 +117,6 @@ def matrix_to_rpy(R, out):
     out[0], out[1], out[2] = roll, pitch, yaw
 
 
-# ---------------------------------------------------------------- trajectories
 @kernel
 def _smooth_step(tau):
     """h(τ) = 10τ³ - 15τ⁴ + 6τ⁵ and its first two derivatives in τ."""
@@ -232,7 +223,6 @@ def trajectory(t, ipar, fpar, rec, o, x, dx, ddx):
         x[i] += fpar[o + i]
 
 
-# ---------------------------------------------------------------- kinematics
 @kernel
 def _frames(v, J, dJ, rots, trans, ipar, fpar, W):
     """p, J_p, J̇_p of the contact frame and R, J_ang, J̇_ang of every slot (module doc)."""
@@ -434,17 +424,15 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         dJ: ``data.dJ``, their time variation (6 x nv).
         rots: World rotations of the slots' parent joints (``data.oMi[i].rotation``).
         trans: World translation of the contact frame's parent joint.
-        ipar: Integer parameters (module doc).
+        ipar: Integer parameters (:data:`STEP`).
         fpar: Float parameters.
         W: Work matrix (state, log, scratch).
 
     Returns:
         A STATUS_* code: 0, or the surface that is not differentiable at p.
     """
-    nv = ipar[H_NV]
-    m = ipar[H_M]
+    nv, m, kind = ipar[H_NV], ipar[H_M], ipar[H_KIND]
     n = nv - m
-    kind = ipar[H_KIND]
     _frames(v, J, dJ, rots, trans, ipar, fpar, W)
     status = _surfaces(ipar, fpar, W)
     if status != STATUS_OK:
@@ -603,11 +591,10 @@ def ensure_compiled() -> None:
 
     prim.ensure_compiled()
     kernel.compile()
-    f1 = types.Array(types.float64, 1, "C")
-    f2 = types.Array(types.float64, 2, "F")
-    signature = types.int64(types.float64, f1, f1, f1, f2, f2, f1, f2, f2,
-                            types.UniTuple(f2, MAX_SLOTS), f1, types.Array(types.int64, 1, "C"),
-                            f1, types.Array(types.float64, 2, "C"))
+    f1, f2 = types.Array(types.float64, 1, "C"), types.Array(types.float64, 2, "F")
     dispatcher = globals()["vsc_step"]
-    dispatcher.compile(signature)
+    dispatcher.compile(types.int64(types.float64, f1, f1, f1, f2, f2, f1, f2, f2,
+                                   types.UniTuple(f2, MAX_SLOTS), f1,
+                                   types.Array(types.int64, 1, "C"), f1,
+                                   types.Array(types.float64, 2, "C")))
     dispatcher.disable_compile()

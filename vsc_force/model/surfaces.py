@@ -76,6 +76,11 @@ class Surface(ABC):
         return None
 
     @property
+    def _sign(self) -> float:
+        """+1 for ``side="outside"``, -1 for ``"inside"`` (the kinds with a side)."""
+        return _side(self.side, self.kind)
+
+    @property
     def reference_point(self) -> np.ndarray:
         """The point a tilt turns about [m] (plane point, sphere centre, axis point)."""
         raise InvalidSurface(f"a {self.kind} surface has no reference point")
@@ -96,8 +101,7 @@ class Surface(ABC):
         """A point of the surface near p (used for drawing and initial guesses)."""
         p = np.asarray(p, dtype=float)
         for _ in range(50):
-            grad = self.gradient(p)
-            phi = self.value(p)
+            grad, phi = self.gradient(p), self.value(p)
             p = p - phi * grad / float(grad @ grad)
             if abs(phi) < 1e-13:
                 break
@@ -184,14 +188,9 @@ class Sphere(Surface):
     kind = "sphere"
 
     def __init__(self, center: Sequence[float], radius: float, side: str = "outside"):
-        c = _vector3(center, "center", "sphere")
-        radius = _radius(radius, "sphere")
         _side(side, "sphere")
-        _freeze(self, center=c, radius=radius, side=side)
-
-    @property
-    def _sign(self) -> float:
-        return _side(self.side, "sphere")
+        _freeze(self, center=_vector3(center, "center", "sphere"),
+                radius=_radius(radius, "sphere"), side=side)
 
     def _radial(self, p):
         d = np.asarray(p, dtype=float) - self.center
@@ -219,8 +218,7 @@ class Sphere(Surface):
     def terms(self, p, pdot):
         """(±(R - ρ), ∓u, ∓(ṗ - u uᵀṗ)/ρ)."""
         d, rho = self._radial(p)
-        u = d / rho
-        sign = self._sign
+        u, sign = d / rho, self._sign
         return sign * (self.radius - rho), -sign * u, -sign * (pdot - u * (u @ pdot)) / rho
 
     def kernel_record(self):
@@ -268,13 +266,8 @@ class Cylinder(Surface):
         norm = np.linalg.norm(a)
         if norm < 1e-12:
             raise InvalidSurface(f"cylinder: axis must be non-zero, got {list(axis)}")
-        radius = _radius(radius, "cylinder")
         _side(side, "cylinder")
-        _freeze(self, point=c, axis=a / norm, radius=radius, side=side)
-
-    @property
-    def _sign(self) -> float:
-        return _side(self.side, "cylinder")
+        _freeze(self, point=c, axis=a / norm, radius=_radius(radius, "cylinder"), side=side)
 
     def _radial(self, p):
         d = np.asarray(p, dtype=float) - self.point
@@ -304,8 +297,7 @@ class Cylinder(Surface):
     def terms(self, p, pdot):
         """(±(R - ρ), ∓u, ∓(P ṗ - u uᵀṗ)/ρ) with P = I - a aᵀ."""
         w, rho = self._radial(p)
-        u = w / rho
-        sign = self._sign
+        u, sign = w / rho, self._sign
         along = self.axis * (self.axis @ pdot)
         return (sign * (self.radius - rho), -sign * u,
                 -sign * (pdot - along - u * (u @ pdot)) / rho)
@@ -334,10 +326,9 @@ class Cylinder(Surface):
 class Ellipsoid(Surface):
     """Ellipsoid of centre c, semi-axes a along the columns of R: φ = ±(ℓ/2)(1 - uᵀu).
 
-    u = Λ⁻¹ Rᵀ (p - c) with Λ = diag(a), and ℓ = (a₁a₂a₃)^⅓ [m] makes φ a length: for equal
-    semi-axes R it is (R² - ‖p - c‖²)/(2R), which has the zero set and the unit gradient of
-    the :class:`Sphere` at the surface. ``side`` as for :class:`Sphere` (``"outside"``: a
-    solid ellipsoid, φ > 0 inside it). φ is smooth everywhere; ∇²φ = ∓ℓ R Λ⁻² Rᵀ.
+    u = Λ⁻¹ Rᵀ (p - c), Λ = diag(a), ℓ = (a₁a₂a₃)^⅓ [m]: for equal semi-axes R, φ = (R² -
+    ‖p - c‖²)/(2R), with the zero set and unit gradient of :class:`Sphere` there. ``side``
+    as for :class:`Sphere`; φ is smooth everywhere, ∇²φ = ∓ℓ R Λ⁻² Rᵀ.
 
     Attributes:
         center: Centre c [m].
@@ -359,10 +350,8 @@ class Ellipsoid(Surface):
         a = vector(semi_axes, "ellipsoid: semi_axes [m]", 3, positive=True, error=InvalidSurface)
         if rotation is not None and rpy is not None:
             raise InvalidSurface("ellipsoid: give rotation (3 x 3) or rpy [deg], not both")
-        if rpy is not None:
-            R = pin.rpy.rpyToMatrix(np.radians(_vector3(rpy, "rpy [deg]", "ellipsoid")))
-        else:
-            R = np.eye(3) if rotation is None else _rotation(rotation)
+        R = (pin.rpy.rpyToMatrix(np.radians(_vector3(rpy, "rpy [deg]", "ellipsoid")))
+             if rpy is not None else np.eye(3) if rotation is None else _rotation(rotation))
         sign = _side(side, "ellipsoid")
         scale = float(np.prod(a) ** (1.0 / 3.0))  # ℓ
         _freeze(self, center=c, semi_axes=a, rotation=R, side=side, _half=0.5 * sign * scale,
@@ -378,7 +367,7 @@ class Ellipsoid(Surface):
         return -self._K @ (np.asarray(p, dtype=float) - self.center)
 
     def hessian(self, p):
-        """∇²φ = -K = ∓ℓ R Λ⁻² Rᵀ."""
+        """∇²φ = -K."""
         return -self._K.copy()
 
     def kernel_record(self):
