@@ -224,7 +224,7 @@ def test_non_positive_radius_is_refused(make, R):
     with pytest.raises(InvalidSurface) as err:
         make(R)
     assert isinstance(err.value, VscForceError)
-    assert "radius" in str(err.value) and repr(R) in str(err.value)
+    assert "radius" in str(err.value) and f"got {R:g}" in str(err.value)
 
 
 def test_numpy_scalar_radius_is_accepted_and_bool_refused():
