@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidInput
-from ..model.surfaces import Cylinder, Plane, Sphere, Surface
+from ..model.surfaces import Cylinder, Ellipsoid, Plane, Sphere, Surface
 
 _Y = np.array([0.0, 1.0, 0.0])
 _FRONT_SIDE, _BACK_SIDE, _DOUBLE_SIDE = 0, 1, 2  # three.js material sides
@@ -93,7 +93,7 @@ def surface_shape(surface: Surface, region: np.ndarray, up: np.ndarray, *,
         (object, 4 x 4 transform).
 
     Raises:
-        InvalidInput: Not a plane, sphere or cylinder.
+        InvalidInput: Not a plane, sphere, cylinder or ellipsoid.
     """
     region = np.atleast_2d(np.asarray(region, dtype=float))
     if isinstance(surface, Plane):
@@ -105,9 +105,13 @@ def surface_shape(surface: Surface, region: np.ndarray, up: np.ndarray, *,
     elif isinstance(surface, Cylinder):
         geometry, T = cylinder_piece(surface, region)
         side = _BACK_SIDE if surface.side == "inside" else _FRONT_SIDE
+    elif isinstance(surface, Ellipsoid):
+        geometry, T = mg.Ellipsoid(surface.semi_axes), _translation(surface.center)
+        T[:3, :3] = surface.rotation
+        side = _BACK_SIDE if surface.side == "inside" else _FRONT_SIDE
     else:
         raise InvalidInput(f"cannot draw surface {surface!r}: the viewer draws planes, "
-                           "spheres and cylinders")
+                           "spheres, cylinders and ellipsoids")
     return mg.Mesh(geometry, material(color, opacity, side)), T
 
 
