@@ -4,6 +4,10 @@ Robots are loaded once per session. The helpers take finite differences along th
 configuration manifold (``pin.integrate``), never ``q + h v``, so that the Kinova's
 continuous joints (nq = 9, nv = 6) are handled like any other joint.
 
+The fixtures ``plant_backend`` and ``controller_jit`` run a behavioural test once per
+installed engine: every plant backend that can run here (``vsc_force.plant.backends``)
+and both controller paths (numpy, and compiled when numba is installed).
+
 A *case* is a robot, a contact frame and a recipe for Ψ. :func:`random_coordinates`
 draws a random state and builds, around the contact point at that state, a surface stack
 of a given kind and the matching Ψ (tangential positions + RPY angles + named joints), so
@@ -12,6 +16,7 @@ that J_q is nonsingular by construction; states with cond(J_q) > 1e6 are skipped
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,11 +35,48 @@ from vsc_force import (
     SurfaceStack,
 )
 
+from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
+from vsc_force.plant import backends as plant_backends
+
 UMS2_GRAVITY = (0.0, -9.8, 0.0)
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 MAX_CONDITION = 1e6
 N_STATES = 20
 FD_STEP = 1e-6
+
+
+# ---------------------------------------------------------------------------- engines
+def _installed_plant_backends() -> list[str]:
+    # Read with VSC_FORCE_NO_JIT ignored: the fixture asks for each engine explicitly.
+    saved = os.environ.pop(NO_JIT_VARIABLE, None)
+    try:
+        return list(plant_backends.available())
+    finally:
+        if saved is not None:
+            os.environ[NO_JIT_VARIABLE] = saved
+
+
+def _controller_paths() -> list[str]:
+    saved = os.environ.pop(NO_JIT_VARIABLE, None)
+    try:
+        return ["numpy", "compiled"] if jit_available()[0] else ["numpy"]
+    finally:
+        if saved is not None:
+            os.environ[NO_JIT_VARIABLE] = saved
+
+
+@pytest.fixture(params=_installed_plant_backends())
+def plant_backend(request, monkeypatch) -> str:
+    """The name of each installed plant engine, in turn (pass it as ``backend=``)."""
+    monkeypatch.delenv(NO_JIT_VARIABLE, raising=False)
+    return request.param
+
+
+@pytest.fixture(params=_controller_paths())
+def controller_jit(request, monkeypatch) -> bool:
+    """``jit=`` for each installed controller path in turn: False (numpy), True (compiled)."""
+    monkeypatch.delenv(NO_JIT_VARIABLE, raising=False)
+    return request.param == "compiled"
 
 
 # ---------------------------------------------------------------------------- robots

@@ -89,6 +89,10 @@ class SimulationDiverged(VscForceError, ArithmeticError):
         self.last_state = last_state
 
 
+class FrozenParameter(VscForceError, AttributeError):
+    """An attribute fixed at construction was assigned (build a new object instead)."""
+
+
 class AssumptionViolated(VscForceError, ValueError):
     """An assumption of the paper (e.g. Eq. 20, gamma < 1) does not hold."""
 

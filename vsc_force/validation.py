@@ -105,6 +105,10 @@ def vector(value, name: str, dim: int | None = None, *, positive: bool = False,
     Raises:
         error: Not a flat list of numbers, the wrong length, not finite, or of the wrong sign.
     """
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1
+            and (dim is None or value.shape[0] == dim) and not (positive or nonnegative)
+            and np.isfinite(value).all()):
+        return value.copy()  # the common case, without the element-wise type checks
     flags = (isinstance(value, Sequence | np.ndarray)
              and any(isinstance(x, bool | np.bool_)
                      for x in np.ravel(np.asarray(value, dtype=object))))

@@ -19,7 +19,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vsc_force.exceptions import InvalidInput, SimulationDiverged, VscForceError
+from vsc_force.exceptions import (
+    FrozenParameter,
+    InvalidInput,
+    SimulationDiverged,
+    VscForceError,
+)
 from vsc_force.kernels import plant_stage as plant_kernel
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available, jit_disabled_by_environment
 from vsc_force.model.disturbances import CallableDisturbance, ConstantDisturbance, SineDisturbance
@@ -154,7 +159,7 @@ def test_runs_agree_on_the_ums2_wall(robots, dist, mu):
     }[dist]
     fast, slow = pair(robot, "tool", [Plane([0, 0, 0], [1.0, -0.3, 0.0])], friction=mu,
                       disturbance=disturbance)
-    assert fast._kernel.python_disturbance == (dist == "callable")
+    assert fast.backend.kernel.python_disturbance == (dist == "callable")
     q = slow.project(np.array([0.0, 0.0]))
     v = slow.consistent_velocity(q, np.array([0.2, 0.06]))
     run_both(fast, slow, q, v,
@@ -253,10 +258,10 @@ def test_kinematics_match_pinocchio(robots):
             p = robot.frame_position(q, frame)
             plant = Plant(robot, frame, [Plane(p, [1.0, 0.0, 0.0])], jit=True,
                           unilateral=False)
-            K = plant._kernel
+            K = plant.backend.kernel
             plant.advance(0.0, q, v, tau, 1e-4, 1)  # leaves the last stage's buffers
             q4, v4 = K.qb.copy(), K.vb.copy()  # the next substep's first stage inputs
-            pin.aba(model, plant._data, q4, v4, tau, pin.Convention.WORLD)
+            pin.aba(model, plant.backend.world.data, q4, v4, tau, pin.Convention.WORLD)
             code = plant_kernel._contact(K.ptrs, K.fw, K.iw, v4)
             assert code == 0
             a = pin.aba(model, data, q4, v4, tau)
@@ -279,7 +284,7 @@ def test_integration_matches_pin_integrate(robots):
     for name, (_, frame) in ROBOTS.items():
         robot = robots[name]
         plant = Plant(robot, frame, [Plane([0, 0, 0], [0, 0, 1.0])], jit=True)
-        K = plant._kernel
+        K = plant.backend.kernel
         for _ in range(20):
             q = pin.integrate(robot.model, robot.neutral(), rng.normal(size=robot.nv))
             dq = rng.normal(scale=0.3, size=robot.nv)
@@ -422,7 +427,7 @@ def test_copies_have_their_own_buffers(robots):
     expected = plant.advance(0.0, q, v, tau, SAMPLE, 4)
     for other in (copy.deepcopy(plant), pickle.loads(pickle.dumps(plant))):
         assert other.path == "compiled"
-        assert not np.any(np.isin(other._kernel.ptrs[:9], plant._kernel.ptrs[:9]))
+        assert not np.any(np.isin(other.backend.kernel.ptrs[:9], plant.backend.kernel.ptrs[:9]))
         got = other.advance(0.0, q, v, tau, SAMPLE, 4)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])
@@ -431,12 +436,19 @@ def test_copies_have_their_own_buffers(robots):
 
 
 @needs_numba
-def test_friction_changed_after_construction_is_used(robots):
+def test_parameters_are_frozen_on_both_paths(robots):
+    """Assigning a parameter after construction raises on both paths (a new world is a
+    new Plant), and a plant built with other parameters uses them on both paths."""
     robot = robots["ums2"]
     fast, slow = pair(robot, "tool", [Plane([0, 0, 0], [1.0, -0.3, 0.0])])
     for plant in (fast, slow):
-        plant.friction = 0.4
-        plant.sliding_regularization = 0.01
+        for name, value in (("friction", 0.4), ("unilateral", False),
+                            ("baumgarte_frequency", 10.0), ("sliding_regularization", 0.01)):
+            with pytest.raises(FrozenParameter, match=name):
+                setattr(plant, name, value)
+        assert plant.friction == 0.0 and plant.unilateral
+    fast, slow = pair(robot, "tool", [Plane([0, 0, 0], [1.0, -0.3, 0.0])], friction=0.4,
+                      sliding_regularization=0.01)
     q = slow.project(np.array([0.0, 0.0]))
     v = slow.consistent_velocity(q, np.array([0.2, 0.06]))
     _, vf = run_both(fast, slow, q, v, lambda t: np.array([196.0, 30.0]), 50)

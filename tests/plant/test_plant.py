@@ -1,5 +1,6 @@
 """Tests of the true constrained robot (vsc_force.plant.front)."""
 
+import functools
 import math
 import zlib
 
@@ -21,12 +22,12 @@ from vsc_force.model.robot import Robot
 from vsc_force.model.surfaces import Cylinder, Plane, Sphere, SurfaceStack
 from vsc_force.plant.contact_geometry import ContactGeometry, tangential_velocity
 from vsc_force.plant.events import LIFT_OFF, TOUCH_DOWN, ContactEvent
-from vsc_force.plant.front import (
+from vsc_force.plant import Plant
+from vsc_force.plant.parameters import (
     DEFAULT_BAUMGARTE_DAMPING,
     DEFAULT_BAUMGARTE_FREQUENCY,
     DEFAULT_STEP,
     ContactDynamics,
-    Plant,
 )
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -77,6 +78,12 @@ def run(plant, q, v, tau_of_t, duration, dt=SAMPLE, substeps=4, t0=0.0, each=Non
     return t, q, v
 
 
+
+@pytest.fixture
+def make_plant(plant_backend):
+    """Plant(...) on each installed engine in turn (conftest.plant_backend)."""
+    return functools.partial(Plant, backend=plant_backend)
+
 # ---------------------------------------------------------------------- UMS-2 closed form
 def ums2_closed_form(y, x, yd, xd, tau, fbar, alpha, mu):
     """q̈ = [ÿ, ẍ] and λ of the UMS-2 on x - α y = 0, derived by hand.
@@ -106,11 +113,11 @@ def ums2_closed_form(y, x, yd, xd, tau, fbar, alpha, mu):
 
 @pytest.mark.parametrize("mu", [0.0, 0.2, 0.7])
 @pytest.mark.parametrize("regime", ["sliding", "regularized"])
-def test_ums2_matches_hand_derived_closed_form(ums2, mu, regime):
+def test_ums2_matches_hand_derived_closed_form(ums2, mu, regime, make_plant):
     rng = np.random.default_rng(11)
     alpha = 0.3
     dist = SineDisturbance([10.0, 10.0], frequency=0.5)
-    plant = Plant(ums2, "tool", [wall(alpha)], friction=mu, disturbance=dist,
+    plant = make_plant(ums2, "tool", [wall(alpha)], friction=mu, disturbance=dist,
                   unilateral=False)
     assert plant.m == 1 and plant.nv == 2
     speed = 0.5 if regime == "sliding" else 0.3 * V_REG
@@ -134,10 +141,10 @@ def test_ums2_matches_hand_derived_closed_form(ums2, mu, regime):
         assert abs(d.residual[0]) < 1e-9
 
 
-def test_ums2_eq44_literally_when_sliding(ums2):
+def test_ums2_eq44_literally_when_sliding(ums2, make_plant):
     """Above the regularization, L is exactly Eq. (44) with sgn(ẏ) on the surface."""
     alpha, mu = 0.3, 0.2
-    plant = Plant(ums2, "tool", [wall(alpha)], friction=mu)
+    plant = make_plant(ums2, "tool", [wall(alpha)], friction=mu)
     for yd in (0.4, -0.4):
         q, v = np.array([0.1, 0.03]), np.array([yd, alpha * yd])
         d = plant.dynamics(0.0, q, v, np.array([196.0, 40.0]))
@@ -147,13 +154,13 @@ def test_ums2_eq44_literally_when_sliding(ums2):
         assert (d.F - d.lam[0] * np.array([1, -alpha, 0])) @ [alpha * yd, yd, 0] > 0
 
 
-def test_frictionless_is_exactly_normal(robots):
+def test_frictionless_is_exactly_normal(robots, make_plant):
     rng = np.random.default_rng(3)
     robot = robots["panda"]
     q, v = random_q(robot, rng), rng.normal(size=robot.nv)
     p = robot.frame_position(q, "panda_hand_tcp")
     n = unit(rng)
-    plant = Plant(robot, "panda_hand_tcp", [Plane(p, n)], friction=0.0)
+    plant = make_plant(robot, "panda_hand_tcp", [Plane(p, n)], friction=0.0)
     d = plant.dynamics(0.0, q, v, rng.normal(size=robot.nv), active=[True])
     assert np.array_equal(d.F, n * d.lam[0])
 
@@ -179,7 +186,7 @@ CASES += [("panda", "plane+sphere"), ("ur5", "three")]
 
 @pytest.mark.parametrize(("name", "kind"), CASES)
 @pytest.mark.parametrize("mu", [0.0, 0.4])
-def test_equation_of_motion_and_constraint_acceleration(robots, name, kind, mu):
+def test_equation_of_motion_and_constraint_acceleration(robots, name, kind, mu, make_plant):
     robot, frame = robots[name], ROBOTS[name][1]
     rng = np.random.default_rng(zlib.crc32(f"{name}-{kind}-{mu}".encode()))
     data = robot.model.createData()
@@ -189,7 +196,7 @@ def test_equation_of_motion_and_constraint_acceleration(robots, name, kind, mu):
         terms = robot.terms(q, v, frame)
         surfaces = surfaces_through(kind, terms.p, rng)
         dist = SineDisturbance(rng.uniform(-5, 5, size=robot.nv), 0.5)
-        plant = Plant(robot, frame, surfaces, friction=mu, disturbance=dist,
+        plant = make_plant(robot, frame, surfaces, friction=mu, disturbance=dist,
                       unilateral=False)
         # In contact: Φ = 0 and Φ̇ small (not zero, to exercise the Baumgarte terms).
         v = plant.consistent_velocity(q, v) + 1e-3 * rng.normal(size=robot.nv)
@@ -280,7 +287,7 @@ def start_on(robot, frame, kind, rng, scale=0.3):
 
 
 @pytest.mark.parametrize("case", ["ums2-plane", "panda-plane", "ur5-sphere", "kinova-sphere"])
-def test_energy_is_conserved_without_friction(ums2, robots, case):
+def test_energy_is_conserved_without_friction(ums2, robots, case, make_plant):
     name, kind = case.split("-")
     rng = np.random.default_rng(21)
     if name == "ums2":
@@ -289,7 +296,7 @@ def test_energy_is_conserved_without_friction(ums2, robots, case):
     else:
         robot, frame = robots[name], ROBOTS[name][1]
         q0, surface = start_on(robot, frame, kind, rng)
-    plant = Plant(robot, frame, [surface], unilateral=False)
+    plant = make_plant(robot, frame, [surface], unilateral=False)
     q = plant.project(q0)
     v = plant.consistent_velocity(q, rng.normal(size=robot.nv))
     E0 = robot.energy(q, v)
@@ -308,7 +315,7 @@ def test_energy_is_conserved_without_friction(ums2, robots, case):
 
 
 @pytest.mark.parametrize("case", ["ums2", "panda"])
-def test_friction_never_increases_energy(ums2, robots, case):
+def test_friction_never_increases_energy(ums2, robots, case, make_plant):
     rng = np.random.default_rng(8)
     if case == "ums2":
         robot, frame = ums2, "tool"
@@ -318,7 +325,7 @@ def test_friction_never_increases_energy(ums2, robots, case):
         robot, frame = robots["panda"], ROBOTS["panda"][1]
         q0, surface = start_on(robot, frame, "plane", rng)
         mu, uni, v0 = 0.5, False, rng.normal(size=robot.nv)
-    plant = Plant(robot, frame, [surface], friction=mu, unilateral=uni)
+    plant = make_plant(robot, frame, [surface], friction=mu, unilateral=uni)
     q = plant.project(q0)
     v = plant.consistent_velocity(q, v0)
     energies = [robot.energy(q, v)]
@@ -331,7 +338,7 @@ def test_friction_never_increases_energy(ums2, robots, case):
     assert not plant.events
 
 
-def test_constraint_drift_over_ten_seconds(ums2):
+def test_constraint_drift_over_ten_seconds(ums2, make_plant):
     """max |Φ| ≤ 1e-8 over 10 s: the paper's wall, and a curved (cylindrical) wall."""
     dist = SineDisturbance([10.0, 10.0], frequency=0.5)
     cases = [
@@ -342,7 +349,7 @@ def test_constraint_drift_over_ten_seconds(ums2):
          lambda t: np.array([196.0 + 20 * math.cos(t), 20 * math.sin(t)])),
     ]
     for surface, q0, v0, tau in cases:
-        plant = Plant(ums2, "tool", [surface], friction=0.2, disturbance=dist,
+        plant = make_plant(ums2, "tool", [surface], friction=0.2, disturbance=dist,
                       unilateral=False)
         q = plant.project(q0)
         v = plant.consistent_velocity(q, v0)
@@ -357,20 +364,20 @@ def test_constraint_drift_over_ten_seconds(ums2):
 
 
 # ---------------------------------------------------------------------- contact events
-def lift_off_setup(ums2, unilateral=True):
+def lift_off_setup(ums2, make_plant, unilateral=True):
     """UMS-2 on x - 0.3 y = 0, τ = [196, 20], f̄ = [0, 40 sin(π t)].
 
     On the surface λ = (20 - 40 sin π t)/10 / (1/10 + α²/20): it crosses zero at
     t* = 1/6 s. Free, ẍ = 2 - 4 sin(π t) and ÿ = 0: x comes back to the wall later.
     """
     dist = SineDisturbance([0.0, 40.0], frequency=0.5)
-    plant = Plant(ums2, "tool", [wall(0.3)], disturbance=dist, unilateral=unilateral)
+    plant = make_plant(ums2, "tool", [wall(0.3)], disturbance=dist, unilateral=unilateral)
     q = plant.project(np.array([0.0, 0.0]))
     return plant, q, np.zeros(2), (lambda t: np.array([196.0, 20.0]))
 
 
-def test_lift_off_at_the_zero_crossing_then_free_motion_then_touch_down(ums2):
-    plant, q, v, tau = lift_off_setup(ums2)
+def test_lift_off_at_the_zero_crossing_then_free_motion_then_touch_down(ums2, make_plant):
+    plant, q, v, tau = lift_off_setup(ums2, make_plant)
     alpha, h = 0.3, DEFAULT_STEP
     states = {0: (q, v)}
 
@@ -418,8 +425,8 @@ def test_lift_off_at_the_zero_crossing_then_free_motion_then_touch_down(ums2):
     assert plant.active.all()
 
 
-def test_bilateral_never_lifts_off(ums2):
-    plant, q, v, tau = lift_off_setup(ums2, unilateral=False)
+def test_bilateral_never_lifts_off(ums2, make_plant):
+    plant, q, v, tau = lift_off_setup(ums2, make_plant, unilateral=False)
     _, q, v = run(plant, q, v, tau, 0.5)
     assert not plant.events
     d = plant.dynamics(0.5, q, v, tau(0.5))
@@ -427,13 +434,13 @@ def test_bilateral_never_lifts_off(ums2):
     assert abs(d.phi[0]) < 1e-12
 
 
-def test_panda_pull_lifts_off_and_moves_like_aba(robots):
+def test_panda_pull_lifts_off_and_moves_like_aba(robots, make_plant):
     robot, frame = robots["panda"], ROBOTS["panda"][1]
     model, fid = robot.model, robot.frame_id(frame)
     rng = np.random.default_rng(4)
     q0 = random_q(robot, rng, 0.3)
     p0 = robot.frame_position(q0, frame)
-    plant = Plant(robot, frame, [Plane(p0, [0.0, 0.0, -1.0])])  # material below
+    plant = make_plant(robot, frame, [Plane(p0, [0.0, 0.0, -1.0])])  # material below
     q, v = plant.project(q0), np.zeros(robot.nv)
     J = pin.computeFrameJacobian(model, robot.data, q, fid, LWA)[:3]
     g = pin.computeGeneralizedGravity(model, robot.data, q)
@@ -466,14 +473,14 @@ def test_panda_pull_lifts_off_and_moves_like_aba(robots):
     assert robot.frame_position(q1, frame)[2] > p0[2]  # it left the surface
 
 
-def test_drop_onto_a_surface(robots):
+def test_drop_onto_a_surface(robots, make_plant):
     """Start 5 mm above a plane, push down: a touch-down, then steady contact."""
     robot, frame = robots["ur5"], ROBOTS["ur5"][1]
     model, fid = robot.model, robot.frame_id(frame)
     rng = np.random.default_rng(9)
     q = random_q(robot, rng, 0.3)
     p = robot.frame_position(q, frame)
-    plant = Plant(robot, frame, [Plane(p - [0, 0, 0.005], [0.0, 0.0, -1.0])])
+    plant = make_plant(robot, frame, [Plane(p - [0, 0, 0.005], [0.0, 0.0, -1.0])])
     plant.reset(q)
     assert not plant.active.any()
     J = pin.computeFrameJacobian(model, robot.data, q, fid, LWA)[:3]
@@ -497,8 +504,8 @@ def test_drop_onto_a_surface(robots):
     assert abs(d.phi[0]) < 1e-10 and abs(d.phi_dot[0]) < 1e-9
 
 
-def test_dynamics_does_not_change_the_plant(ums2):
-    plant, q, v, tau = lift_off_setup(ums2)
+def test_dynamics_does_not_change_the_plant(ums2, make_plant):
+    plant, q, v, tau = lift_off_setup(ums2, make_plant)
     d = plant.dynamics(0.5, q, v, tau(0.5))  # λ < 0 here: reported released
     assert not d.active[0] and d.lam[0] == 0.0
     assert plant.active.all() and not plant.events
@@ -510,8 +517,8 @@ def test_dynamics_does_not_change_the_plant(ums2):
     assert np.array_equal(free.F, np.zeros(3))
 
 
-def test_reset_clears_events_and_activates(ums2):
-    plant, q, v, tau = lift_off_setup(ums2)
+def test_reset_clears_events_and_activates(ums2, make_plant):
+    plant, q, v, tau = lift_off_setup(ums2, make_plant)
     run(plant, q, v, tau, 0.3)
     assert plant.events and not plant.active.any()
     events = plant.events
@@ -520,13 +527,13 @@ def test_reset_clears_events_and_activates(ums2):
 
 
 # ---------------------------------------------------------------------- initial state
-def test_project_keeps_requested_psi(robots):
+def test_project_keeps_requested_psi(robots, make_plant):
     robot, frame = robots["panda"], ROBOTS["panda"][1]
     rng = np.random.default_rng(2)
     q0 = random_q(robot, rng, 0.3)
     p0 = robot.frame_position(q0, frame)
     sphere = Sphere(p0 + np.array([0.0, 0.0, -0.35]), 0.3)  # 5 cm below the tool
-    plant = Plant(robot, frame, [sphere])
+    plant = make_plant(robot, frame, [sphere])
     psi = [PositionCoordinate([1, 0, 0]), PositionCoordinate([0, 1, 0])]
     psi += [JointCoordinate(f"panda_joint{i}") for i in (1, 3, 5, 7)]
     coords = ConstraintCoordinates(robot, frame, SurfaceStack([Plane(p0, [0, 0, 1])]), psi)
@@ -541,13 +548,13 @@ def test_project_keeps_requested_psi(robots):
     assert abs(sphere.value(robot.frame_position(plain, frame))) < 1e-10
 
 
-def test_project_kinova_on_the_group(robots):
+def test_project_kinova_on_the_group(robots, make_plant):
     robot, frame = robots["kinova"], ROBOTS["kinova"][1]
     assert robot.nq == 9 and robot.nv == 6
     rng = np.random.default_rng(6)
     q0 = random_q(robot, rng)
     p0 = robot.frame_position(q0, frame)
-    plant = Plant(robot, frame, [Plane(p0 + 0.02 * unit(rng), unit(rng))])
+    plant = make_plant(robot, frame, [Plane(p0 + 0.02 * unit(rng), unit(rng))])
     q = plant.project(q0)
     assert abs(plant.dynamics(0.0, q, np.zeros(6), np.zeros(6)).phi[0]) < 1e-10
     # Continuous joints stay unit (cos, sin) pairs: the projection used pin.integrate.
@@ -557,19 +564,19 @@ def test_project_kinova_on_the_group(robots):
             assert np.hypot(*q[joint.idx_q: joint.idx_q + 2]) == pytest.approx(1.0, abs=1e-12)
 
 
-def test_unreachable_surface_raises_projection_failed(robots):
+def test_unreachable_surface_raises_projection_failed(robots, make_plant):
     robot, frame = robots["ur5"], ROBOTS["ur5"][1]
-    plant = Plant(robot, frame, [Sphere([5.0, 0.0, 0.0], 0.1)])  # far out of reach
+    plant = make_plant(robot, frame, [Sphere([5.0, 0.0, 0.0], 0.1)])  # far out of reach
     with pytest.raises(ProjectionFailed, match="final residual"):
         plant.project(robot.neutral())
 
 
-def test_consistent_velocity_is_the_inertia_projection(robots):
+def test_consistent_velocity_is_the_inertia_projection(robots, make_plant):
     robot, frame = robots["kinova"], ROBOTS["kinova"][1]
     rng = np.random.default_rng(7)
     q0 = random_q(robot, rng)
     terms = robot.terms(q0, np.zeros(6), frame)
-    plant = Plant(robot, frame, surfaces_through("plane+sphere", terms.p, rng))
+    plant = make_plant(robot, frame, surfaces_through("plane+sphere", terms.p, rng))
     v0 = rng.normal(size=6)
     v = plant.consistent_velocity(q0, v0)
     A = SurfaceStack(plant.surfaces).jacobian(terms.p) @ terms.J
@@ -581,8 +588,8 @@ def test_consistent_velocity_is_the_inertia_projection(robots):
 
 
 # ---------------------------------------------------------------------- guards, inputs
-def test_divergence_guard_names_time_and_last_state(ums2):
-    plant = Plant(ums2, "tool", [Cylinder([0, 0, 0], [0, 0, 1], 0.5, side="inside")],
+def test_divergence_guard_names_time_and_last_state(ums2, make_plant):
+    plant = make_plant(ums2, "tool", [Cylinder([0, 0, 0], [0, 0, 1], 0.5, side="inside")],
                   unilateral=False)
     q = plant.project(np.array([0.0, 0.49]))
     v = plant.consistent_velocity(q, np.array([3.0, 0.0]))
@@ -595,16 +602,16 @@ def test_divergence_guard_names_time_and_last_state(ums2):
     assert t_last == exc.time and np.all(np.isfinite(q_last)) and np.all(np.isfinite(v_last))
 
 
-def test_non_finite_state_is_caught(ums2):
-    plant = Plant(ums2, "tool", [wall()])
+def test_non_finite_state_is_caught(ums2, make_plant):
+    plant = make_plant(ums2, "tool", [wall()])
     q = plant.project(np.array([0.0, 0.0]))
     with pytest.raises(SimulationDiverged, match="non-finite") as err:
         plant.advance(0.0, q, np.zeros(2), np.array([1e300, 1e300]), 1e10, 1)
     assert np.all(np.isfinite(err.value.last_state[1]))
 
 
-def test_bad_input_raises_library_errors(ums2):
-    plant = Plant(ums2, "tool", [wall()])
+def test_bad_input_raises_library_errors(ums2, make_plant):
+    plant = make_plant(ums2, "tool", [wall()])
     q, v, tau = np.zeros(2), np.zeros(2), np.array([196.0, 10.0])
     bad = [
         lambda: plant.advance(0.0, q, v, np.zeros(3), SAMPLE),
@@ -619,14 +626,14 @@ def test_bad_input_raises_library_errors(ums2):
         lambda: plant.advance(math.nan, q, v, tau, SAMPLE),
         lambda: plant.dynamics(0.0, q, v, tau, T=np.eye(3)),
         lambda: plant.dynamics(0.0, q, v, tau, active=[True, False]),
-        lambda: Plant(ums2, "tool", [wall()], friction=-0.1),
-        lambda: Plant(ums2, "tool", [wall()], friction=math.nan),
-        lambda: Plant(ums2, "tool", [wall()], baumgarte_frequency=-1.0),
-        lambda: Plant(ums2, "tool", [wall()], baumgarte_damping=-1.0),
-        lambda: Plant(ums2, "tool", [wall()], sliding_regularization=0.0),
-        lambda: Plant(ums2, "tool", [wall()], max_residual=0.0),
-        lambda: Plant(ums2, "tool", [wall()], disturbance=ConstantDisturbance([1.0, 2.0, 3.0])),
-        lambda: Plant(ums2, "no_such_frame", [wall()]),
+        lambda: make_plant(ums2, "tool", [wall()], friction=-0.1),
+        lambda: make_plant(ums2, "tool", [wall()], friction=math.nan),
+        lambda: make_plant(ums2, "tool", [wall()], baumgarte_frequency=-1.0),
+        lambda: make_plant(ums2, "tool", [wall()], baumgarte_damping=-1.0),
+        lambda: make_plant(ums2, "tool", [wall()], sliding_regularization=0.0),
+        lambda: make_plant(ums2, "tool", [wall()], max_residual=0.0),
+        lambda: make_plant(ums2, "tool", [wall()], disturbance=ConstantDisturbance([1.0, 2.0, 3.0])),
+        lambda: make_plant(ums2, "no_such_frame", [wall()]),
         lambda: plant.project(q, keep=[0]),
     ]
     messages = []
@@ -634,14 +641,14 @@ def test_bad_input_raises_library_errors(ums2):
         with pytest.raises(VscForceError) as err:
             call()
         messages.append(str(err.value))
-    assert "nv = 2" in messages[0] and "shape (3,)" in messages[0]
+    assert "nv = 2" in messages[0] and "length 3" in messages[0]
     assert "finite" in messages[2] and "finite" in messages[3]
-    assert "dt" in messages[5] and "0.0" in messages[5]
+    assert "dt" in messages[5] and "> 0" in messages[5]
     assert "substeps" in messages[7] and "0" in messages[7]
     assert "-0.1" in messages[12]
     assert "nv = 3" in messages[18] and "nv = 2" in messages[18]
     with pytest.raises(UnknownFrame, match="tool"):
-        Plant(ums2, "no_such_frame", [wall()])
+        make_plant(ums2, "no_such_frame", [wall()])
     with pytest.raises(InvalidInput):
         plant.advance(0.0, q, v, tau, SAMPLE, substeps=True)
 

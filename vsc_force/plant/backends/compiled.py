@@ -1,0 +1,169 @@
+"""The compiled plant engine: per RK4 stage ``pin.aba``, ``pin.computeMinverse`` and one
+call of the numba kernel of :mod:`vsc_force.kernels.plant_stage`, which reads Pinocchio's
+buffers in place and reports events and failures by status codes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ...exceptions import InvalidInput, InvalidSurface
+from ...kernels import plant_stage as plant_kernel
+from ...kernels.jit import jit_available
+from ...validation import vector
+from ..contacts import ContactSet
+from ..parameters import ContactDynamics, PlantWorld
+from .base import FAILURES, PlantBackend, check_rank, diverged, failed, not_finite, \
+    residual_exceeded
+
+_WORLD = pin.Convention.WORLD
+
+
+class CompiledBackend(PlantBackend):
+    """The numba engine; the same results as the reference engine to round-off."""
+
+    name = "compiled"
+    path = "compiled"
+
+    @classmethod
+    def unavailable(cls, world: PlantWorld | None) -> str:
+        ok, reason = jit_available()
+        if not ok or world is None:
+            return reason
+        return plant_kernel.unsupported(world.model, world.surfaces, world.disturbance)
+
+    def __init__(self, world: PlantWorld):
+        super().__init__(world)
+        plant_kernel.ensure_compiled()
+        p = world.parameters
+        self.kernel = plant_kernel.PlantKernel(world.model, world.data, world.frame_id,
+                                               list(world.surfaces), world.disturbance,
+                                               p.unilateral, p.kd, p.kp)
+        self._synced: list[int] | None = None
+
+    @property
+    def checks_state(self) -> bool:
+        return True  # plant_kernel.begin checks lengths and finiteness in one pass
+
+    def _sync(self, contacts: ContactSet) -> None:
+        """Give the kernel the front's active set when it changed since the last call."""
+        if contacts.idx is not self._synced:
+            self.kernel.set_active(contacts.idx)
+            self._synced = contacts.idx
+
+    # ------------------------------------------------------------------ dynamics
+    def dynamics(self, t, q, v, tau, mask, resolve) -> ContactDynamics:
+        K, w, p = self.kernel, self.world, self.world.parameters
+        pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), _WORLD)
+        pin.computeMinverse(w.model, w.data)
+        args = (bool(resolve), p.friction, p.sliding_regularization)
+        mask = np.ascontiguousarray(mask, dtype=bool)
+        code = plant_kernel.evaluate(K.ptrs, np.ascontiguousarray(v), mask, *args)
+        if code in (plant_kernel.AT_CENTRE, plant_kernel.ON_AXIS):
+            raise InvalidSurface(plant_kernel.FAILURES[code])
+        if not K.rank_is_clear():  # near a loss of rank: the SVD test decides
+            check_rank(q, K.D, K.J, K.w, [int(i) for i in np.flatnonzero(mask)])
+        if code == plant_kernel.SINGULAR:
+            raise np.linalg.LinAlgError(plant_kernel.FAILURES[code])
+        out = {name: x.copy() for name, x in K.outputs.items()}
+        if code == plant_kernel.NON_FINITE:
+            name = plant_kernel.OUTPUT_NAMES[K.info()[0]]
+            raise not_finite(t, name, out[name], q, v)
+        return ContactDynamics(f=None, phi=K.phi.copy(), active=K.enforced.astype(bool), **out)
+
+    # ------------------------------------------------------------------ integration
+    def advance(self, t, q, v, tau, dt, substeps, contacts: ContactSet):
+        K, w, p = self.kernel, self.world, self.world.parameters
+        self._sync(contacts)
+        h = dt / substeps
+        ptrs = K.ptrs
+        args = (t, h, substeps, p.friction, p.sliding_regularization, p.max_residual)
+        try:
+            code = plant_kernel.begin(ptrs, q, v, tau, *args)
+        except TypeError:  # not float64 vectors: convert them (or raise the usual error)
+            q, v, tau = self._converted(q, v, tau)
+            code = plant_kernel.begin(ptrs, q, v, tau, *args)
+        if code >= plant_kernel.DIVERGED:  # a wrong length or a non-finite entry
+            self._converted(q, v, tau)
+            raise InvalidInput(f"q, v and tau must be finite vectors of nq = {w.model.nq}, "
+                               f"nv = {w.model.nv} and nv numbers")
+        model, data = w.model, w.data
+        aba, minverse, stage = pin.aba, pin.computeMinverse, plant_kernel.stage
+        qb, vb, tb = K.qb, K.vb, K.tb
+        free = plant_kernel.FREE
+        constrained = code == 0
+        if K.python_disturbance:
+            tau, dist, h2 = K.tau.copy(), w.disturbance, 0.5 * h
+            for k in range(substeps):
+                tk = t + k * h
+                for ts in (tk, tk + h2, tk + h2, tk + h):
+                    tb[:] = tau - dist(ts)
+                    aba(model, data, qb, vb, tb, _WORLD)
+                    if constrained:
+                        minverse(model, data)
+                    code = stage(ptrs)
+                    if code:
+                        if code > free:
+                            code = self._event(code, h, dt, substeps, contacts)
+                        constrained = code == 0
+        else:
+            for _ in range(4 * substeps):
+                aba(model, data, qb, vb, tb, _WORLD)
+                if constrained:
+                    minverse(model, data)
+                code = stage(ptrs)
+                if code:
+                    if code > free:
+                        code = self._event(code, h, dt, substeps, contacts)
+                    constrained = code == 0
+        if contacts.idx:
+            # The returned state is guarded too (substeps check their start states).
+            pin.forwardKinematics(model, data, K.q)
+            code = plant_kernel.guard(ptrs)
+            if code == plant_kernel.DIVERGED:
+                i, phi = K.info()
+                raise residual_exceeded(i, phi, p.max_residual, t + dt, K.q, K.v, dt, substeps)
+            if code:
+                raise InvalidSurface(plant_kernel.FAILURES[code])
+        return K.q.copy(), K.v.copy()
+
+    def _converted(self, q, v, tau):
+        """q, v, τ as float vectors of the right lengths, or the front's InvalidInput."""
+        nq, nv = self.world.model.nq, self.world.model.nv
+        return (vector(q, f"q (nq = {nq})", nq), vector(v, f"v (nv = {nv})", nv),
+                vector(tau, f"tau (nv = {nv})", nv))
+
+    def _event(self, code, h, dt, substeps, contacts: ContactSet) -> int:
+        """Handle a kernel code above FREE: raise, record lift-offs, check touch-down.
+
+        Returns:
+            The code for the next stage: 0 (constrained) or FREE.
+        """
+        K = self.kernel
+        tk = K.substep_time()
+        if code == plant_kernel.DIVERGED:
+            i, phi = K.info()
+            raise residual_exceeded(i, phi, self.world.parameters.max_residual, tk, K.q, K.v,
+                                    dt, substeps)
+        if code == plant_kernel.NON_FINITE:
+            raise diverged("the state became non-finite", tk, K.q, K.v, dt, substeps)
+        if code in plant_kernel.FAILURES:
+            message = plant_kernel.FAILURES[code]
+            err = (np.linalg.LinAlgError(message) if code == plant_kernel.SINGULAR
+                   else InvalidSurface(message))
+            raise failed(err, tk, K.q, K.v, dt, substeps) from err
+        if code & plant_kernel.LIFTED:
+            contacts.released(tk, K.active(), K.lift_offs())
+            self._synced = contacts.idx  # the kernel already holds this set
+        if code & plant_kernel.TOUCH:
+            q, v = K.qn.copy(), K.vn.copy()
+            try:
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    q, v = contacts.touch_down(tk + h, q, v)
+            except FAILURES as err:
+                raise failed(err, tk, K.q, K.v, dt, substeps) from err
+            self._sync(contacts)
+            K.q[:] = K.qb[:] = q
+            K.v[:] = K.vb[:] = v
+        return 0 if contacts.idx else plant_kernel.FREE
