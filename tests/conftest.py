@@ -34,7 +34,6 @@ from vsc_force import (
     Sphere,
     SurfaceStack,
 )
-
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
 from vsc_force.plant import backends as plant_backends
 

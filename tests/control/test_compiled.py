@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import CASES, SURFACE_KINDS, coordinates_for, random_configuration
+from support.vsc_reference import reference_torque
 
 from vsc_force import (
     ConstraintCoordinates,
@@ -33,7 +34,7 @@ from vsc_force import (
 )
 from vsc_force.bench import chain_axes, chain_start, chain_urdf
 from vsc_force.control.bounds import RobustBounds
-from vsc_force.control.controller import Gains, VscController, reference_torque
+from vsc_force.control.controller import Gains, VscController
 from vsc_force.exceptions import InvalidInput, InvalidSurface
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
 from vsc_force.model.trajectories import Circle, Constant, Cosine, MinimumJerk, Table, Trajectory
@@ -314,7 +315,7 @@ def test_state_reset_log_and_inputs(ums2):
     assert fast.log is None and not np.any(fast.integral)
     with pytest.raises(InvalidInput, match="m = 1"):
         fast.step(0.0, q, v, np.array([1.0, 2.0]))
-    with pytest.raises(InvalidInput, match="q must have length nq = 2"):
+    with pytest.raises(InvalidInput, match=r"q \(nq = 2\) must have length 2"):
         fast.step(0.0, np.zeros(3), v, np.array([1.0]))
     with pytest.raises(AttributeError):
         fast.kind = "nominal"
@@ -449,6 +450,7 @@ def test_step_reuses_its_buffers(panda):
         tracemalloc.start()
         tracemalloc.reset_peak()
         base = tracemalloc.get_traced_memory()[0]
+        ctrl.reset()  # the samples start again at t = 0
         for s in states:
             ctrl.step(*s)
         current, top = tracemalloc.get_traced_memory()

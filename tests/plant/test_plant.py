@@ -20,9 +20,9 @@ from vsc_force.model.disturbances import ConstantDisturbance, SineDisturbance
 from vsc_force.model.forces import interaction_matrix, sliding_direction
 from vsc_force.model.robot import Robot
 from vsc_force.model.surfaces import Cylinder, Plane, Sphere, SurfaceStack
+from vsc_force.plant import Plant
 from vsc_force.plant.contact_geometry import ContactGeometry, tangential_velocity
 from vsc_force.plant.events import LIFT_OFF, TOUCH_DOWN, ContactEvent
-from vsc_force.plant import Plant
 from vsc_force.plant.parameters import (
     DEFAULT_BAUMGARTE_DAMPING,
     DEFAULT_BAUMGARTE_FREQUENCY,
@@ -632,7 +632,8 @@ def test_bad_input_raises_library_errors(ums2, make_plant):
         lambda: make_plant(ums2, "tool", [wall()], baumgarte_damping=-1.0),
         lambda: make_plant(ums2, "tool", [wall()], sliding_regularization=0.0),
         lambda: make_plant(ums2, "tool", [wall()], max_residual=0.0),
-        lambda: make_plant(ums2, "tool", [wall()], disturbance=ConstantDisturbance([1.0, 2.0, 3.0])),
+        lambda: make_plant(ums2, "tool", [wall()],
+                           disturbance=ConstantDisturbance([1.0, 2.0, 3.0])),
         lambda: make_plant(ums2, "no_such_frame", [wall()]),
         lambda: plant.project(q, keep=[0]),
     ]

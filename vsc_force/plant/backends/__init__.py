@@ -39,8 +39,7 @@ def available() -> dict[str, str]:
 
 
 def create(name: str | None, world) -> tuple[PlantBackend, str]:
-    """An engine for the world: the named one, or the first of :data:`DEFAULT_ORDER` that
-    can run it.
+    """An engine for the world: the named one, or the first of DEFAULT_ORDER that runs it.
 
     Returns:
         (the engine, why a preferred engine was not used; "" when it was).

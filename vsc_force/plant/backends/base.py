@@ -43,7 +43,7 @@ class PlantBackend(ABC):
 
     @classmethod
     def unavailable(cls, world: PlantWorld | None) -> str:
-        """Why this engine cannot run the world (None: any world), "" when it can."""
+        """Why this engine cannot run the world (None: any world); "" when it can."""
         return ""
 
     @abstractmethod
@@ -53,7 +53,9 @@ class PlantBackend(ABC):
 
         Args:
             t: Time [s].
-            q, v, tau: Checked float vectors (nq, nv, nv).
+            q: Configuration, a checked float vector (nq).
+            v: Velocity (nv).
+            tau: Joint torque (nv) [N or N m].
             mask: Constraints to impose (m bools).
             resolve: Drop the constraints whose λ_i would be negative (unilateral).
 

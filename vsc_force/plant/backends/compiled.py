@@ -1,6 +1,8 @@
-"""The compiled plant engine: per RK4 stage ``pin.aba``, ``pin.computeMinverse`` and one
-call of the numba kernel of :mod:`vsc_force.kernels.plant_stage`, which reads Pinocchio's
-buffers in place and reports events and failures by status codes.
+"""The compiled plant engine: numba kernels over Pinocchio's buffers.
+
+Per RK4 stage ``pin.aba``, ``pin.computeMinverse`` and one call of the kernel of
+:mod:`vsc_force.kernels.plant_stage`, which reads Pinocchio's buffers in place and
+reports events and failures by status codes.
 """
 
 from __future__ import annotations
@@ -14,8 +16,15 @@ from ...kernels.jit import jit_available
 from ...validation import vector
 from ..contacts import ContactSet
 from ..parameters import ContactDynamics, PlantWorld
-from .base import FAILURES, PlantBackend, check_rank, diverged, failed, not_finite, \
-    residual_exceeded
+from .base import (
+    FAILURES,
+    PlantBackend,
+    check_rank,
+    diverged,
+    failed,
+    not_finite,
+    residual_exceeded,
+)
 
 _WORLD = pin.Convention.WORLD
 
@@ -28,6 +37,7 @@ class CompiledBackend(PlantBackend):
 
     @classmethod
     def unavailable(cls, world: PlantWorld | None) -> str:
+        """Numba missing or switched off, or a joint or surface the kernel lacks."""
         ok, reason = jit_available()
         if not ok or world is None:
             return reason
@@ -44,6 +54,7 @@ class CompiledBackend(PlantBackend):
 
     @property
     def checks_state(self) -> bool:
+        """True: ``plant_kernel.begin`` checks lengths and finiteness in one pass."""
         return True  # plant_kernel.begin checks lengths and finiteness in one pass
 
     def _sync(self, contacts: ContactSet) -> None:
@@ -54,6 +65,7 @@ class CompiledBackend(PlantBackend):
 
     # ------------------------------------------------------------------ dynamics
     def dynamics(self, t, q, v, tau, mask, resolve) -> ContactDynamics:
+        """See :meth:`PlantBackend.dynamics`."""
         K, w, p = self.kernel, self.world, self.world.parameters
         pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), _WORLD)
         pin.computeMinverse(w.model, w.data)
@@ -74,6 +86,7 @@ class CompiledBackend(PlantBackend):
 
     # ------------------------------------------------------------------ integration
     def advance(self, t, q, v, tau, dt, substeps, contacts: ContactSet):
+        """See :meth:`PlantBackend.advance`."""
         K, w, p = self.kernel, self.world, self.world.parameters
         self._sync(contacts)
         h = dt / substeps

@@ -17,8 +17,15 @@ from ...model.robot import _LWA
 from ..contact_geometry import tangential_velocity
 from ..contacts import ContactSet
 from ..parameters import ContactDynamics, PlantWorld
-from .base import FAILURES, PlantBackend, check_rank, diverged, failed, not_finite, \
-    residual_exceeded
+from .base import (
+    FAILURES,
+    PlantBackend,
+    check_rank,
+    diverged,
+    failed,
+    not_finite,
+    residual_exceeded,
+)
 
 _WORLD = pin.Convention.WORLD
 
@@ -156,6 +163,7 @@ class ReferenceBackend(PlantBackend):
 
     # ------------------------------------------------------------------ dynamics
     def dynamics(self, t, q, v, tau, mask, resolve) -> ContactDynamics:
+        """See :meth:`PlantBackend.dynamics`."""
         w = self.world
         idx = [int(i) for i in np.flatnonzero(mask)]
         kin = self._terms(q, v, w.tau_eff(t, tau), True)
@@ -193,6 +201,7 @@ class ReferenceBackend(PlantBackend):
 
     # ------------------------------------------------------------------ integration
     def advance(self, t, q, v, tau, dt, substeps, contacts: ContactSet):
+        """See :meth:`PlantBackend.advance`."""
         h = dt / substeps
         w, params = self.world, self._params
         # Overflow is caught by the divergence guard: no numpy warnings on the way.

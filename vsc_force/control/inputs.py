@@ -1,0 +1,95 @@
+"""The controller step's inputs, checked once in front of both implementations.
+
+:class:`StepInputs` refuses a bad (t, q, v, f) before anything changes, so that the
+numpy and the compiled step raise the same :class:`~vsc_force.exceptions.InvalidInput`
+and a refused call leaves ∫e_f and the sample clock as they were. The two ``raise_*``
+helpers explain a torque that came out non-finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..exceptions import InvalidInput, SingularJacobian
+from ..validation import real, vector
+
+MAX_MAGNITUDE = 1e12
+"""Largest |entry| of q, v or f accepted [rad, m, rad/s, m/s, N]: far beyond any robot
+or sensor, small enough that ∫e_f dt and the torque stay finite."""
+
+_MAX_SQUARED = MAX_MAGNITUDE ** 2
+
+
+class StepInputs:
+    """The checks of one controller's step: lengths nq, nv, m.
+
+    Args:
+        nq: Configuration length.
+        nv: Velocity length.
+        m: Number of force readings.
+    """
+
+    def __init__(self, nq: int, nv: int, m: int):
+        self.nq, self.nv, self.m = nq, nv, m
+        self._names = (f"q (nq = {nq})", f"v (nv = {nv})", f"the force reading f (m = {m})")
+
+    def __call__(self, t, q, v, f, last_t: float | None):
+        """(t, q, v, f) as a float and float64 vectors, or InvalidInput naming the culprit.
+
+        Args:
+            t: Sample time [s]: a finite number, not before ``last_t``.
+            q: Configuration (nq).
+            v: Velocity (nv).
+            f: Force reading (m) [N]; a scalar is taken for m = 1.
+            last_t: The previous sample's time, or None.
+
+        Raises:
+            InvalidInput: A wrong type, shape or length; a non-finite entry; an entry
+                above :data:`MAX_MAGNITUDE`; t before the last sample.
+        """
+        if type(t) is not float or not math.isfinite(t):
+            t = real(t, "t [s]")
+        if last_t is not None and t < last_t:
+            raise InvalidInput(f"t = {t!r} s is before the last sample t = {last_t!r} s: "
+                               "samples must not go back in time (reset() starts over)")
+        if self.m == 1 and np.ndim(f) == 0 and not isinstance(f, str | bytes):
+            f = [f]
+        return (t, self._vector(q, 0, self.nq), self._vector(v, 1, self.nv),
+                self._vector(f, 2, self.m))
+
+    def _vector(self, x, which: int, n: int) -> np.ndarray:
+        if (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,)
+                and float(x @ x) <= _MAX_SQUARED):  # NaN and inf fail the comparison
+            return x
+        x = vector(x, self._names[which], n)
+        big = np.abs(x) > MAX_MAGNITUDE
+        if big.any():
+            raise InvalidInput(f"{self._names[which]} has an entry of magnitude "
+                               f"{float(np.max(np.abs(x))):.3g} > {MAX_MAGNITUDE:g}, got "
+                               f"{x.tolist()}: a sensor fault or a diverged simulation")
+        return x
+
+
+def raise_bad_state(nq: int, nv: int, q, v, err: Exception | None = None) -> None:
+    """Raise InvalidInput naming the wrong length of q or v (or re-raise ``err``)."""
+    if np.shape(q) != (nq,):
+        raise InvalidInput(f"q must have length nq = {nq}, got shape {np.shape(q)}")
+    if np.shape(v) != (nv,):
+        raise InvalidInput(f"v must have length nv = {nv}, got shape {np.shape(v)}")
+    if err is not None:
+        raise InvalidInput(f"the controller refused the state: {err}") from err
+
+
+def raise_not_finite(nq: int, nv: int, q, v, f) -> None:
+    """Raise for a non-finite torque: name a non-finite input, else a singular Ĵ_q."""
+    raise_bad_state(nq, nv, q, v)
+    for name, x in (("q", q), ("v", v), ("the force reading f", f)):
+        arr = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise InvalidInput(f"{name} must be finite, got {arr.tolist()}")
+    raise SingularJacobian(
+        f"the controller's torque is not finite at q = {np.round(np.asarray(q), 6).tolist()}: "
+        "the estimated J^_q is singular there (check the estimated surfaces and Psi, Eq. 8)",
+        float("inf"))
