@@ -99,3 +99,12 @@ class AssumptionViolated(VscForceError, ValueError):
 
 class ScenarioError(VscForceError, ValueError):
     """A scenario file or override is invalid: unknown key, wrong type or length."""
+
+class ResultError(VscForceError, ValueError):
+    """A result directory is missing or incomplete."""
+
+class PlottingUnavailable(VscForceError, ImportError):
+    """matplotlib is not installed (``pip install "vsc-force[plot]"``)."""
+
+class ViewerServerError(VscForceError, RuntimeError):
+    """The meshcat server could not be started."""

@@ -12,12 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import VscForceError
+from ..exceptions import PlottingUnavailable
 from .results import SimulationResult
-
-
-class PlottingUnavailable(VscForceError, ImportError):
-    """matplotlib is not installed (``pip install "vsc-force[plot]"``)."""
 
 
 def _pyplot():

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import VscForceError
+from ..exceptions import ResultError
 
 ARRAY_KEYS = ("t", "q", "v", "tau", "f", "f_d", "r_p", "r_pd", "e_p", "e_f", "s", "phi", "lam")
 EXTRA_ARRAY_KEYS = ("p", "F", "phi_hat", "eps", "f_d_world", "active")
@@ -25,10 +25,6 @@ SUMMARY_KEYS = ("scenario", "duration", "sample_time", "max_abs_position_error",
                 "max_abs_force_error", "rms_force_error", "min_force", "contact_lost",
                 "events", "max_constraint_residual", "reaching_time", "reaching_time_bound",
                 "contact_certificate", "bounds", "wall_time")
-
-
-class ResultError(VscForceError, ValueError):
-    """A result directory is missing or incomplete."""
 
 
 def _json_safe(value: Any):

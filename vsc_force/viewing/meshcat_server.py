@@ -20,14 +20,10 @@ import sys
 import threading
 import time
 
-from ..exceptions import VscForceError
+from ..exceptions import ViewerServerError
 
 HOST = "127.0.0.1"
 """The only address the server listens on."""
-
-
-class ViewerServerError(VscForceError, RuntimeError):
-    """The meshcat server could not be started."""
 
 
 class LocalMeshcatServer:
