@@ -1,7 +1,7 @@
 """Plot step time against nv from ``vsc-force bench --json`` (python benchmarks/plot.py).
 
 ``python benchmarks/plot.py BENCH.json OUT.png``: log-log axes; the generated chains as
-lines (the issue's Pinocchio floor, the three calls of the compiled step, the compiled
+lines (the Pinocchio floor, the three calls of the compiled step, the compiled
 step, the numpy step) with their fitted exponents, the arms as labelled points, and
 dotted nv¹ and nv² guides through the compiled step at nv = 2.
 """

@@ -1,6 +1,6 @@
 """Controller step against the Pinocchio floor, per robot (python benchmarks/step.py).
 
-Times, interleaved round by round in one process after a warm-up round: the issue's floor
+Times, interleaved round by round in one process after a warm-up round: the Pinocchio floor
 (the six Pinocchio calls of one step), the three calls the compiled step makes, the full
 compiled step and the numpy step of the same controller. Prints medians, ratios and the
 spread (half the interquartile range). Targets: step <= 2x floor on the Panda (stretch

@@ -6,9 +6,10 @@ process, the robots interleaved round by round after a warm-up round, and report
 median over the rounds with its spread (half the interquartile range, relative); a ratio
 is the median of the per-round ratios of two quantities timed in the same round:
 
-- ``floor_us``: the Pinocchio calls one controller step needs, as the issue states them
-  (``computeAllTerms``, ``computeCoriolisMatrix``, ``computeJointJacobiansTimeVariation``,
-  ``updateFramePlacement``, ``getFrameJacobian``, ``getFrameJacobianTimeVariation``);
+- ``floor_us``: the Pinocchio calls one controller step needs, as the performance target
+  defines them (``computeAllTerms``, ``computeCoriolisMatrix``,
+  ``computeJointJacobiansTimeVariation``, ``updateFramePlacement``, ``getFrameJacobian``,
+  ``getFrameJacobianTimeVariation``);
 - ``floor_min_us``: the three calls the compiled step makes (``crba``,
   ``computeGeneralizedGravity``, ``computeCoriolisMatrix``): they leave M, g, C and the
   world joint Jacobians with their time variation, from which the kernel forms the frame
@@ -256,7 +257,7 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
 
 # ---------------------------------------------------------------------- timers
 def floor_calls(model: pin.Model, frame_id: int) -> Callable:
-    """f(q, v): the Pinocchio calls of one step as the issue states them (``floor_us``)."""
+    """f(q, v): the Pinocchio calls of one step as the target defines them (``floor_us``)."""
     data = model.createData()
 
     def floor(q, v):

@@ -45,7 +45,7 @@ def test_paper_bounds(paper_report):
     assert b.delta_g == pytest.approx(19.6, abs=0.01)
     assert b.delta_B == pytest.approx(0.232, abs=0.001)
     assert b.gamma == pytest.approx(0.300, abs=0.001)
-    # ||[10, 13]|| for |alpha| <= 0.3: tighter than the paper's 19.6 (ERRATA).
+    # ||[10, 13]|| for |alpha| <= 0.3: tighter than the paper's 19.6 (docs/errata.md).
     assert b.delta_F == pytest.approx(np.hypot(10, 13), rel=1e-9)
 
 
