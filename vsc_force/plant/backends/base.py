@@ -13,10 +13,14 @@ from abc import ABC, abstractmethod
 from typing import ClassVar
 
 import numpy as np
+import pinocchio as pin
 
 from ...exceptions import InvalidSurface, SimulationDiverged, SingularJacobian
 from ..contacts import ContactSet
 from ..parameters import ContactDynamics, PlantWorld
+
+WORLD = pin.Convention.WORLD
+"""The ABA convention every engine uses: it leaves the world joint Jacobians in data.J."""
 
 FAILURES = (SingularJacobian, InvalidSurface, np.linalg.LinAlgError, ZeroDivisionError)
 """What a substep may raise that ``Plant.advance`` reports as SimulationDiverged."""

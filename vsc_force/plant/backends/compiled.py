@@ -18,6 +18,7 @@ from ..contacts import ContactSet
 from ..parameters import ContactDynamics, PlantWorld
 from .base import (
     FAILURES,
+    WORLD,
     PlantBackend,
     check_rank,
     diverged,
@@ -25,8 +26,6 @@ from .base import (
     not_finite,
     residual_exceeded,
 )
-
-_WORLD = pin.Convention.WORLD
 
 
 class CompiledBackend(PlantBackend):
@@ -67,7 +66,7 @@ class CompiledBackend(PlantBackend):
     def dynamics(self, t, q, v, tau, mask, resolve) -> ContactDynamics:
         """See :meth:`PlantBackend.dynamics`."""
         K, w, p = self.kernel, self.world, self.world.parameters
-        pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), _WORLD)
+        pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), WORLD)
         pin.computeMinverse(w.model, w.data)
         args = (bool(resolve), p.friction, p.sliding_regularization)
         mask = np.ascontiguousarray(mask, dtype=bool)
@@ -112,7 +111,7 @@ class CompiledBackend(PlantBackend):
                 tk = t + k * h
                 for ts in (tk, tk + h2, tk + h2, tk + h):
                     tb[:] = tau - dist(ts)
-                    aba(model, data, qb, vb, tb, _WORLD)
+                    aba(model, data, qb, vb, tb, WORLD)
                     if constrained:
                         minverse(model, data)
                     code = stage(ptrs)
@@ -122,7 +121,7 @@ class CompiledBackend(PlantBackend):
                         constrained = code == 0
         else:
             for _ in range(4 * substeps):
-                aba(model, data, qb, vb, tb, _WORLD)
+                aba(model, data, qb, vb, tb, WORLD)
                 if constrained:
                     minverse(model, data)
                 code = stage(ptrs)

@@ -19,6 +19,7 @@ from ..contacts import ContactSet
 from ..parameters import ContactDynamics, PlantWorld
 from .base import (
     FAILURES,
+    WORLD,
     PlantBackend,
     check_rank,
     diverged,
@@ -26,8 +27,6 @@ from .base import (
     not_finite,
     residual_exceeded,
 )
-
-_WORLD = pin.Convention.WORLD
 
 
 class _StageTerms:
@@ -53,7 +52,7 @@ class ReferenceBackend(PlantBackend):
         w = self.world
         model, data, fid = w.model, w.data, w.frame_id
         kin = _StageTerms()
-        kin.a0 = pin.aba(model, data, q, v, tau_eff, _WORLD)
+        kin.a0 = pin.aba(model, data, q, v, tau_eff, WORLD)
         if not constrained:
             return kin
         # Upper triangle of M⁻¹, reusing the ABA pass; used through BLAS symv/symm.
@@ -141,7 +140,7 @@ class ReferenceBackend(PlantBackend):
     def _accel(self, q, v, tau_eff, idx) -> np.ndarray:
         """q̈ of one RK4 stage with the active set ``idx`` held fixed."""
         if not idx:
-            return pin.aba(self.world.model, self.world.data, q, v, tau_eff, _WORLD)
+            return pin.aba(self.world.model, self.world.data, q, v, tau_eff, WORLD)
         return self._solve(self._terms(q, v, tau_eff, True), idx)[0]
 
     def _release(self, kin, idx):
@@ -243,7 +242,7 @@ class ReferenceBackend(PlantBackend):
             else:
                 a1 = self._solve(kin, idx)[0]
         else:
-            a1 = pin.aba(w.model, w.data, q, v, tau1, _WORLD)
+            a1 = pin.aba(w.model, w.data, q, v, tau1, WORLD)
         h2 = 0.5 * h
         integrate, model = pin.integrate, w.model
         tau_mid = w.tau_eff(t + h2, tau)
