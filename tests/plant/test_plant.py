@@ -1,7 +1,10 @@
 """Tests of the true constrained robot (vsc_force.plant.front)."""
 
+import copy
+import dataclasses
 import functools
 import math
+import pickle
 import zlib
 
 import numpy as np
@@ -9,6 +12,7 @@ import pinocchio as pin
 import pytest
 
 from vsc_force.exceptions import (
+    FrozenParameter,
     InvalidInput,
     ProjectionFailed,
     SimulationDiverged,
@@ -20,7 +24,8 @@ from vsc_force.model.disturbances import ConstantDisturbance, SineDisturbance
 from vsc_force.model.forces import interaction_matrix, sliding_direction
 from vsc_force.model.robot import Robot
 from vsc_force.model.surfaces import Cylinder, Plane, Sphere, SurfaceStack
-from vsc_force.plant import Plant
+from vsc_force.plant import Plant, PlantParameters
+from vsc_force.plant import backends as plant_backends
 from vsc_force.plant.contact_geometry import ContactGeometry, tangential_velocity
 from vsc_force.plant.events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from vsc_force.plant.parameters import (
@@ -656,3 +661,50 @@ def test_bad_input_raises_library_errors(ums2, make_plant):
 
 def test_default_step_is_the_paper_sample_in_four():
     assert abs(DEFAULT_STEP - 0.00125 / 4) < 1e-18
+
+
+# ---------------------------------------------------------------------- engines, parameters
+@pytest.mark.parametrize("zeta, omega", [(1.0, 100.0), (0.3, 40.0), (2.0, 0.0)])
+def test_baumgarte_gains_given_at_construction_reach_the_engine(ums2, make_plant, zeta, omega):
+    """Off the wall (φ = 0.01, φ̇ ≠ 0) the imposed φ̈ is -2ζωφ̇ - ω²φ for the plant's ζ, ω."""
+    plant = make_plant(ums2, "tool", [wall(0.3)], baumgarte_damping=zeta,
+                       baumgarte_frequency=omega, unilateral=False)
+    q, v = np.array([0.1, 0.04]), np.array([0.2, 0.3])
+    phi, phi_dot = q[1] - 0.3 * q[0], v[1] - 0.3 * v[0]
+    d = plant.dynamics(0.0, q, v, np.array([196.0, 30.0]))
+    assert d.phi[0] == pytest.approx(phi, abs=1e-15)
+    assert d.phi_ddot[0] == pytest.approx(-2 * zeta * omega * phi_dot - omega**2 * phi,
+                                          rel=1e-10, abs=1e-10)
+    assert plant.parameters.kd == 2 * zeta * omega and plant.parameters.kp == omega**2
+
+
+def test_parameters_are_validated_once_and_frozen(ums2, make_plant, plant_backend):
+    plant = make_plant(ums2, "tool", [wall()], friction=0.3, unilateral=False)
+    assert plant.backend.name == plant_backend
+    assert plant.parameters == PlantParameters(friction=0.3, unilateral=False)
+    for name, value in (("friction", 0.0), ("unilateral", True), ("max_residual", 1.0),
+                        ("surfaces", [wall(0.1)]), ("robot", ums2), ("_engine", None)):
+        with pytest.raises(FrozenParameter, match=name):
+            setattr(plant, name, value)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plant.parameters.friction = 0.0
+    for bad in (dict(friction=True), dict(unilateral=1), dict(max_residual="1e-3"),
+                dict(baumgarte_frequency=math.inf)):
+        with pytest.raises(InvalidInput):
+            PlantParameters(**bad)
+
+
+def test_engine_selection_and_copies(ums2, make_plant, plant_backend):
+    with pytest.raises(InvalidInput, match="unknown plant backend 'rigid'; valid backends"):
+        Plant(ums2, "tool", [wall()], backend="rigid")
+    with pytest.raises(InvalidInput, match="jit or backend, not both"):
+        Plant(ums2, "tool", [wall()], backend="reference", jit=False)
+    assert "reference" in plant_backends.available()
+    plant = make_plant(ums2, "tool", [wall()], friction=0.2)
+    q, v, tau = np.array([0.1, 0.03]), np.array([0.2, 0.06]), np.array([196.0, 30.0])
+    expected = plant.advance(0.0, q, v, tau, SAMPLE, 4)
+    for other in (copy.deepcopy(plant), pickle.loads(pickle.dumps(plant))):
+        assert other.backend.name == plant_backend and other.parameters == plant.parameters
+        got = other.advance(0.0, q, v, tau, SAMPLE, 4)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
