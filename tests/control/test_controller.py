@@ -230,3 +230,17 @@ def test_a_repeated_sample_time_is_accepted_and_adds_nothing(controller_jit):
     ctrl.step(0.0, q, v, np.array([35.0]))
     ctrl.step(0.0, q, v, np.array([36.0]))  # dt = 0: the trapezoid adds 0
     np.testing.assert_array_equal(ctrl.integral, [0.0])
+
+
+def test_both_paths_refuse_with_the_same_message():
+    """One check in front of both implementations: the same words, not two dialects."""
+    paths = [False] + ([True] if ums2_controller().path == "compiled" else [])
+    for case, (args, _) in BAD_STEPS.items():
+        messages = set()
+        for jit in paths:
+            ctrl = ums2_controller(jit=jit)
+            ctrl.step(0.05, np.array([0.1, 0.01]), np.array([0.2, 0.05]), np.array([31.0]))
+            with pytest.raises(InvalidInput) as err:
+                ctrl.step(*args)
+            messages.add(str(err.value))
+        assert len(messages) == 1, (case, messages)
