@@ -89,9 +89,22 @@ class SimulationDiverged(VscForceError, ArithmeticError):
         self.last_state = last_state
 
 
+class FrozenParameter(VscForceError, AttributeError):
+    """An attribute fixed at construction was assigned (build a new object instead)."""
+
+
 class AssumptionViolated(VscForceError, ValueError):
     """An assumption of the paper (e.g. Eq. 20, gamma < 1) does not hold."""
 
 
 class ScenarioError(VscForceError, ValueError):
     """A scenario file or override is invalid: unknown key, wrong type or length."""
+
+class ResultError(VscForceError, ValueError):
+    """A result directory is missing or incomplete."""
+
+class PlottingUnavailable(VscForceError, ImportError):
+    """matplotlib is not installed (``pip install "vsc-force[plot]"``)."""
+
+class ViewerServerError(VscForceError, RuntimeError):
+    """The meshcat server could not be started."""
