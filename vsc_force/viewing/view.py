@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scenarios.experiment import _load_base_robot, _model_variant, _surfaces
+from ..scenarios.builders import load_base_robot, model_variant, surface_stack
 from ..scenarios.results import SimulationResult
 from ..scenarios.schema import Scenario
 
@@ -23,11 +23,11 @@ from ..scenarios.schema import Scenario
 def _scene_objects(result: SimulationResult):
     scenario = Scenario.from_dict(result.scenario)
     data = scenario.data
-    base = _load_base_robot(data)
+    base = load_base_robot(data, scenario.base_dir)
     frame = data["robot"]["contact_frame"]
-    robot = _model_variant(base, data["plant"], frame, "plant")
-    true_surfaces = list(_surfaces(data["plant"]["surfaces"], "plant.surfaces"))
-    estimated = list(_surfaces(data["controller"]["surfaces"], "controller.surfaces"))
+    robot = model_variant(base, data["plant"], frame, "plant")
+    true_surfaces = list(surface_stack(data["plant"]["surfaces"], "plant.surfaces"))
+    estimated = list(surface_stack(data["controller"]["surfaces"], "controller.surfaces"))
     return robot, frame, true_surfaces, estimated
 
 
