@@ -1,8 +1,10 @@
 """The ``vsc-force`` command line.
 
-Commands: ``list``, ``check``, ``run``, ``demo``, ``view`` (and ``bench``). Every error the
-library raises on purpose is printed as one line ``vsc-force: error: ...`` and the command
-exits with status 2.
+Commands: ``list``, ``show``, ``check``, ``run``, ``demo``, ``view`` (and ``bench``). Every
+error the library raises on purpose is printed as one line ``vsc-force: error: ...`` and the
+command exits with status 2; ``check`` exits with status 3 (:data:`CHECK_FAILED`) when an
+assumption of the paper fails (Eq. 20, Theorem 1's bounds, a pull on a unilateral contact),
+with its warnings and failures on stderr.
 """
 
 from __future__ import annotations
@@ -10,27 +12,36 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .exceptions import VscForceError
 
+CHECK_FAILED = 3
+"""Exit status of ``vsc-force check`` when an assumption fails."""
 
-def _progress_printer(label: str):
-    state = {"last": -1}
-    tty = sys.stderr.isatty()
+
+def _progress_printer(label: str, after: float = 3.0):
+    """A progress callback: a tqdm bar on stderr (at once on a TTY, else after ``after`` s)."""
+    state: dict = {"bar": None, "start": time.perf_counter()}
 
     def report(t: float, duration: float) -> None:
-        pct = int(100 * t / duration) if duration > 0 else 100
-        if pct == state["last"]:
-            return
-        state["last"] = pct
-        if tty:
-            end = "\n" if pct >= 100 else ""
-            print(f"\r{label}: t = {t:6.3f} / {duration:g} s ({pct:3d} %)", end=end,
-                  file=sys.stderr, flush=True)
-        elif pct % 25 == 0:
-            print(f"{label}: {pct} %", file=sys.stderr, flush=True)
+        bar = state["bar"]
+        if bar is None:
+            if not (sys.stderr.isatty() or time.perf_counter() - state["start"] > after):
+                return
+            from tqdm import tqdm
+
+            fmt = "{desc}: {percentage:3.0f}% |{bar}| t = {n:.3f} / {total:g} s [{elapsed}]"
+            bar = state["bar"] = tqdm(total=duration, desc=label, file=sys.stderr,
+                                      bar_format=fmt)
+        bar.n = min(float(t), duration)
+        bar.refresh()
+        if t >= duration:
+            bar.close()
 
     return report
 
@@ -92,8 +103,15 @@ def print_check(report, name: str, out=None) -> None:
                 f"{c['c6']:.4g}, c5_max = {_fmt(c['c5_max'], ' N')}; {c['reason']}")
     rows.append(f"J_q: worst condition number {a['worst_condition']:.4g} at t = "
                 f"{a['worst_condition_time']:.3g} s")
+    st = d.get("start") or {}
+    if st:
+        rows.append(f"start: q0 = {np.round(st['q'], 4).tolist()}, contact point "
+                    f"{np.round(st['point'], 4).tolist()} m, Psi(q0) = "
+                    f"{np.round(st['psi'], 4).tolist()}")
     for w in d["warnings"]:
         rows.append(f"warning: {w}")
+    for f in d.get("failures", []):
+        rows.append(f"FAILS: {f}")
     print("\n".join(rows), file=out)
 
 
@@ -111,44 +129,98 @@ def _load(args):
     from .scenarios.schema import Scenario
 
     scenario = Scenario.load(args.scenario, args.set or [])
+    _announce_compile()
     return scenario, build_experiment(scenario)
 
 
+def _kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds the kernels of ``vsc_force/kernels`` (an index
+    file ``.nbi`` per module, newer than the module's source).
+    """
+    import os
+
+    folder = Path(__file__).parent / "kernels"
+    cache = Path(os.environ.get("NUMBA_CACHE_DIR") or folder / "__pycache__")
+    for module in ("step_kernels", "plant_stage"):
+        source = folder / f"{module}.py"
+        if not source.is_file():
+            continue
+        stamp = source.stat().st_mtime
+        index = list(cache.rglob(f"{module}.*.nbi")) if cache.is_dir() else []
+        if not any(p.stat().st_mtime >= stamp for p in index):
+            return False
+    return True
+
+
+def _announce_compile() -> None:
+    """Say so on stderr when the numba kernels will be compiled rather than loaded."""
+    from .kernels.jit import jit_available
+
+    if jit_available()[0] and not _kernels_cached():
+        print("vsc-force: compiling the numba kernels once (about 25 s) ...", file=sys.stderr,
+              flush=True)
+
+
 def _cmd_check(args) -> int:
+    from .scenarios.outputs import output_file, write_atomic
+    from .scenarios.results import json_safe
+
+    json_path = output_file(args.json, "--json") if args.json else None
     scenario, experiment = _load(args)
     report = experiment.check()
     print_check(report, scenario.name)
-    if args.json:
-        from .scenarios.results import _json_safe
-
-        Path(args.json).write_text(json.dumps(_json_safe(report.as_dict()), indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return 0
+    for w in report.warnings:
+        print(f"vsc-force: warning: {' '.join(w.split())}", file=sys.stderr)
+    for f in report.failures:
+        print(f"vsc-force: assumption fails: {' '.join(f.split())}", file=sys.stderr)
+    if json_path is not None:
+        write_atomic(json_path, json.dumps(json_safe(report.as_dict()), indent=2) + "\n")
+        print(f"wrote {json_path}")
+    return CHECK_FAILED if report.failures else 0
 
 
 def _cmd_run(args) -> int:
+    from .scenarios.outputs import output_dir
     from .scenarios.simulation import simulate
 
     scenario, experiment = _load(args)
+    out = output_dir(args.out if args.out else Path("results") / scenario.name, "--out")
+    pull = experiment.pull_warning()
+    if pull:
+        print(f"vsc-force: warning: {pull}", file=sys.stderr)
     progress = None if args.quiet else _progress_printer(scenario.name)
     result = simulate(experiment, progress=progress)
-    out = Path(args.out) if args.out else Path("results") / scenario.name
     result.save(out)
     print_summary(result.summary())
     print(f"wrote {out}/summary.json and {out}/result.npz")
     return 0
 
 
+def _cmd_show(args) -> int:
+    from .scenarios.schema import ScenarioError, builtin_dir, builtin_names
+
+    if args.scenario not in builtin_names():
+        raise ScenarioError(f"unknown built-in scenario {args.scenario!r}; the built-in "
+                            f"scenarios are {builtin_names()}")
+    sys.stdout.write((builtin_dir() / f"{args.scenario}.toml").read_text(encoding="utf-8"))
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from .scenarios.demo import run_demo
+    from .scenarios.outputs import output_dir
 
+    output_dir(args.out, "--out")
     run_demo(Path(args.out), quiet=args.quiet)
     return 0
 
 
 def _cmd_view(args) -> int:
+    from .scenarios.outputs import output_file
     from .viewing.view import view_target
 
+    if args.html:
+        output_file(args.html, "--html")
     view_target(args.target, overrides=args.set or [], html=args.html,
                 open_browser=args.open, speed=args.speed)
     return 0
@@ -156,7 +228,10 @@ def _cmd_view(args) -> int:
 
 def _cmd_bench(args) -> int:
     from .bench import run_bench
+    from .scenarios.outputs import output_file
 
+    if args.json:
+        output_file(args.json, "--json")
     run_bench(robots=args.robots, json_path=args.json, repeats=args.repeats)
     return 0
 
@@ -181,6 +256,10 @@ def build_parser() -> argparse.ArgumentParser:
     scenario_args(p)
     p.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("show", help="print a built-in scenario's TOML (to start from)")
+    p.add_argument("scenario", help="built-in scenario name (see 'vsc-force list')")
+    p.set_defaults(func=_cmd_show)
 
     p = sub.add_parser("run", help="simulate a scenario and write summary.json, result.npz")
     scenario_args(p)

@@ -8,6 +8,7 @@ so the run can be rebuilt, e.g. by the viewer).
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import VscForceError
+from .outputs import output_dir, write_atomic
 
 ARRAY_KEYS = ("t", "q", "v", "tau", "f", "f_d", "r_p", "r_pd", "e_p", "e_f", "s", "phi", "lam")
 EXTRA_ARRAY_KEYS = ("p", "F", "phi_hat", "eps", "f_d_world", "active")
@@ -31,13 +33,14 @@ class ResultError(VscForceError, ValueError):
     """A result directory is missing or incomplete."""
 
 
-def _json_safe(value: Any):
+def json_safe(value: Any):
+    """A JSON-ready copy: numpy values as Python ones, non-finite floats as None."""
     if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _json_safe(value.tolist())
+        return json_safe(value.tolist())
     if isinstance(value, (np.floating, float)):
         v = float(value)
         return v if math.isfinite(v) else None
@@ -119,16 +122,23 @@ class SimulationResult:
             "max_abs_torque": float(np.max(np.abs(a["tau"]))),
         }
         out.update(self.info)
-        return _json_safe(out)
+        return json_safe(out)
 
     def save(self, directory: str | Path) -> Path:
-        """Write ``summary.json``, ``result.npz`` and ``scenario.json`` into a directory."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(directory / "result.npz", **self.arrays)
-        (directory / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
-        (directory / "scenario.json").write_text(
-            json.dumps(_json_safe(self.scenario), indent=2) + "\n")
+        """Write ``summary.json``, ``result.npz`` and ``scenario.json`` into a directory.
+
+        Each file is written atomically (:func:`~vsc_force.scenarios.outputs.write_atomic`).
+
+        Raises:
+            OutputError: The directory is a file, lies under a file or is not writable.
+        """
+        directory = output_dir(directory, "result directory")
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **self.arrays)
+        write_atomic(directory / "result.npz", buffer.getvalue())
+        write_atomic(directory / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
+        write_atomic(directory / "scenario.json",
+                     json.dumps(json_safe(self.scenario), indent=2) + "\n")
         return directory
 
     @classmethod

@@ -10,6 +10,7 @@ depends on the torque instantaneously).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from collections.abc import Callable
@@ -17,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..exceptions import SimulationDiverged
+from .builders import robot_model_path
 from .experiment import Experiment
 from .results import SimulationResult
 
@@ -29,6 +31,56 @@ def _event_dict(event) -> dict:
     else:  # pragma: no cover
         out = {"description": str(event)}
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in out.items()}
+
+
+# Per-sample sanity limits: a manipulator's contact point does not travel 10 m, nor its
+# joints move at 1e3 rad/s, nor its contact force reach 1e7 N (the blow-ups of issue 14
+# reached 2e6 m and 1e11 N). Far above every built-in scenario (max |F| 60 N, |v| 3).
+MAX_TRAVEL = 10.0  # [m]
+MAX_SPEED = 1e3  # [rad/s or m/s]
+MAX_FORCE = 1e7  # [N]
+
+
+def _sanity(experiment: Experiment, t: float, q, v, travel, F, phi) -> None:
+    """Raise SimulationDiverged when one sample's state, force or |Φ| is out of bounds."""
+    size = (float(np.linalg.norm(travel)), float(np.max(np.abs(v))),
+            float(np.max(np.abs(F))), float(np.max(np.abs(phi))))
+    if size[0] <= MAX_TRAVEL and size[1] <= MAX_SPEED and size[2] <= MAX_FORCE \
+            and size[3] <= MAX_TRAVEL:
+        return
+    what = (f"contact point {size[0]:.3g} m from its start, |v| {size[1]:.3g}, |F| "
+            f"{size[2]:.3g} N, |Phi| {size[3]:.3g}")
+    raise SimulationDiverged(
+        f"the simulation diverged at t = {t:.6g} s ({what}; limits {MAX_TRAVEL:g} m, "
+        f"{MAX_SPEED:g}, {MAX_FORCE:g} N); {_divergence_hint(experiment)}",
+        t, (t, np.array(q, copy=True), np.array(v, copy=True)))
+
+
+def _divergence_hint(experiment: Experiment) -> str:
+    """The scenario values most likely behind a blow-up, else the usual knobs."""
+    data = experiment.scenario.data
+    h = experiment.scenario.sample_time / experiment.scenario.substeps
+    plant = data["plant"]
+    hints = []
+    omega = plant.get("baumgarte_frequency")
+    if omega is not None and omega * h > 0.5:
+        hints.append(f"plant.baumgarte_frequency = {omega:g} 1/s is too stiff for the RK4 "
+                     f"step h = sample_time / substeps = {h:.3g} s (keep it below {0.5 / h:.3g})")
+    gravity = data["robot"].get("gravity")
+    if gravity is not None and float(np.linalg.norm(gravity)) > 100.0:
+        hints.append(f"robot.gravity = {np.asarray(gravity).tolist()} m/s^2 is far beyond "
+                     "Earth's 9.81")
+    disturbance = experiment.plant.disturbance
+    peak = None if disturbance is None else disturbance.peak()
+    if peak is not None and float(np.max(np.abs(peak))) > 1e3:
+        hints.append(f"plant.disturbance peaks at {float(np.max(np.abs(peak))):.3g} N or N m")
+    pull = experiment.pull_warning()
+    if pull:
+        hints.append(pull)
+    if not hints:
+        hints.append("reduce sample_time or increase substeps, lower the gains (Kp, Ks, Kf) "
+                     "or the boundary layer, or check the estimated surfaces")
+    return "likely cause: " + "; ".join(hints)
 
 
 def simulate(experiment: Experiment, duration: float | None = None,
@@ -73,6 +125,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
     ctrl.reset()
     q, v = experiment.q0.copy(), experiment.v0.copy()
     tau_prev = None
+    p0 = robot.frame_position(q, frame_id)
     wall = time.perf_counter()
     every = max(1, n // 50)
     for k in range(n):
@@ -92,6 +145,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
                 "singular there (check the estimated surfaces and Psi) or the state diverged",
                 t, (t, q.copy(), v.copy()))
         dyn = plant.dynamics(t, q, v, tau) if tau_prev is None else dyn
+        _sanity(experiment, t, q, v, p - p0, dyn.F, dyn.phi)
         log = ctrl.log
         rec["t"][k] = t
         rec["q"][k], rec["v"][k], rec["tau"][k] = q, v, tau
@@ -127,6 +181,9 @@ def simulate(experiment: Experiment, duration: float | None = None,
         info["reaching_time_bound"] = None
         info["contact_certificate"] = None
     info["controller_kind"] = ctrl.kind
+    info["urdf"] = experiment.urdf
+    scenario = copy.deepcopy(sc.data)  # as run: a URDF path resolved (builders.robot_model_path)
+    scenario["robot"]["model"] = robot_model_path(scenario["robot"]["model"], sc.base_dir)
     return SimulationResult(arrays=rec, events=[_event_dict(e) for e in plant.events],
-                            scenario=sc.data, info=info,
+                            scenario=scenario, info=info,
                             boundary_layer=ctrl.gains.boundary_layer)
