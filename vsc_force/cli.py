@@ -134,9 +134,7 @@ def _load(args):
 
 
 def _kernels_cached() -> bool:
-    """Whether numba's on-disk cache holds the kernels of ``vsc_force/kernels`` (an index
-    file ``.nbi`` per module, newer than the module's source).
-    """
+    """Whether numba's disk cache holds the kernels (a ``.nbi`` newer than each module)."""
     import os
 
     folder = Path(__file__).parent / "kernels"

@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ScenarioError
+from ..validation import shown
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -151,6 +153,14 @@ DEFAULTS: dict[str, Any] = {
                  "warn_condition": 1e3},
 }
 
+MAX_SUBSTEPS = 1000
+"""Upper limit of ``substeps`` (RK4 steps per controller sample)."""
+MAX_TIME_SAMPLES = 10001
+"""Upper limit of ``analysis.time_samples`` (each costs one bound evaluation per world)."""
+MAX_WORLD_SAMPLES = 4096
+"""Upper limit of ``analysis.max_world_samples``."""
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*")
+
 REQUIRED = ("robot.model", "plant.surfaces", "controller.surfaces", "controller.Kf",
             "controller.Kp", "controller.Ks", "trajectory.position", "trajectory.force")
 
@@ -172,6 +182,22 @@ def _type_name(value) -> str:
 
 def _is_number(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _article(kind: str) -> str:
+    return "an" if kind[0] in "aeiou" else "a"
+
+
+def _no_booleans(value, path: str) -> None:
+    """Refuse booleans in builder tables (surfaces, Ψ, trajectories): no key takes one."""
+    if isinstance(value, bool):
+        raise ScenarioError(f"{path}: expected a number, got {str(value).lower()} (boolean)")
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            _no_booleans(item, f"{path}.{key}")
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _no_booleans(item, f"{path}.{i}")
 
 
 def _check_leaf(path: str, kind, value) -> None:
@@ -196,10 +222,11 @@ def _check_leaf(path: str, kind, value) -> None:
                    and all(_is_number(x) for x in value) and value[0] <= value[1])
         if bad:
             raise ScenarioError(f"{path}: expected an interval [lo, hi] with lo <= hi, got "
-                                f"{value!r}")
+                                f"{shown(value)}")
     if bad:
-        raise ScenarioError(f"{path}: expected a {kind} (finite), got {value!r} "
-                            f"({_type_name(value)})")
+        finite = " (finite)" if "number" in kind else ""
+        raise ScenarioError(f"{path}: expected {_article(kind)} {kind}{finite}, got "
+                            f"{shown(value)} ({_type_name(value)})")
 
 
 def _unknown_key(path: str, key: str, valid: Sequence[str]) -> ScenarioError:
@@ -213,7 +240,7 @@ def _unknown_key(path: str, key: str, valid: Sequence[str]) -> ScenarioError:
 
 def _validate(data: Mapping, schema: Mapping, path: str = "") -> None:
     if not isinstance(data, Mapping):
-        raise ScenarioError(f"{path or 'scenario'}: expected a table, got {data!r}")
+        raise ScenarioError(f"{path or 'scenario'}: expected a table, got {shown(data)}")
     for key, value in data.items():
         full = f"{path}.{key}" if path else key
         if key not in schema:
@@ -224,7 +251,7 @@ def _validate(data: Mapping, schema: Mapping, path: str = "") -> None:
         elif isinstance(kind, _Open):
             if not isinstance(value, Mapping):
                 raise ScenarioError(f"{full}: expected a table of {kind.what} = "
-                                    f"{kind.value_type}, got {value!r}")
+                                    f"{kind.value_type}, got {shown(value)}")
             for sub, item in value.items():
                 _check_leaf(f"{full}.{sub}", kind.value_type, item)
         elif isinstance(kind, _TableList):
@@ -235,10 +262,14 @@ def _validate(data: Mapping, schema: Mapping, path: str = "") -> None:
             elif not isinstance(value, list) or not all(isinstance(x, Mapping) for x in value):
                 words = f" or one of {list(kind.words)}" if kind.words else ""
                 raise ScenarioError(f"{full}: expected a list of {kind.what} tables{words}, "
-                                    f"got {value!r}")
+                                    f"got {shown(value)}")
+            if isinstance(value, list):
+                _no_booleans(value, full)
         elif isinstance(kind, _Table):
             if not isinstance(value, Mapping):
-                raise ScenarioError(f"{full}: expected a {kind.what} table, got {value!r}")
+                raise ScenarioError(f"{full}: expected {_article(kind.what)} {kind.what} "
+                                    f"table, got {shown(value)}")
+            _no_booleans(value, full)
         else:
             _check_leaf(full, kind, value)
 
@@ -297,7 +328,10 @@ def apply_override(data: dict, key: str, value) -> None:
             except ValueError:
                 raise ScenarioError(f"{where}: is a list; use an index 0..{len(node) - 1}, "
                                     f"got {part!r}") from None
-            if not -len(node) <= idx < len(node):
+            if idx < 0:
+                raise ScenarioError(f"{where}: negative index {part!r}; use an index "
+                                    f"0..{len(node) - 1} (or {len(node)} to append)")
+            if not idx < len(node):
                 if idx == len(node) and last:
                     node.append(value)
                     return
@@ -443,12 +477,18 @@ def _check_ranges(data: Mapping) -> None:
     def positive(key, value, strict=True):
         if not (value > 0 if strict else value >= 0):
             raise ScenarioError(f"{key} must be {'positive' if strict else 'non-negative'}, "
-                                f"got {value!r}")
+                                f"got {shown(value)}")
 
+    name = data["name"]
+    if not _NAME.fullmatch(name) or name in (".", ".."):
+        raise ScenarioError(f"name: {name!r} is not a plain name (it names the results folder "
+                            "results/NAME): use letters, digits, '_', '-' and '.', no '/' and "
+                            "no leading '.'")
     positive("duration", data["duration"])
     positive("sample_time", data["sample_time"])
-    if data["substeps"] < 1:
-        raise ScenarioError(f"substeps must be at least 1, got {data['substeps']}")
+    if not 1 <= data["substeps"] <= MAX_SUBSTEPS:
+        raise ScenarioError(f"substeps must be between 1 and {MAX_SUBSTEPS} (RK4 steps per "
+                            f"sample), got {data['substeps']}")
     if data["sample_time"] > data["duration"]:
         raise ScenarioError(f"sample_time ({data['sample_time']}) must not exceed duration "
                             f"({data['duration']})")
@@ -473,8 +513,9 @@ def _check_ranges(data: Mapping) -> None:
             positive(f"controller.bounds.{key}", value, strict=False)
     analysis = data["analysis"]
     positive("analysis.warn_condition", analysis["warn_condition"])
-    if analysis["time_samples"] < 2:
-        raise ScenarioError(f"analysis.time_samples must be at least 2, got "
-                            f"{analysis['time_samples']}")
-    if analysis["max_world_samples"] < 1:
-        raise ScenarioError("analysis.max_world_samples must be at least 1")
+    if not 2 <= analysis["time_samples"] <= MAX_TIME_SAMPLES:
+        raise ScenarioError(f"analysis.time_samples must be between 2 and {MAX_TIME_SAMPLES}, "
+                            f"got {analysis['time_samples']}")
+    if not 1 <= analysis["max_world_samples"] <= MAX_WORLD_SAMPLES:
+        raise ScenarioError(f"analysis.max_world_samples must be between 1 and "
+                            f"{MAX_WORLD_SAMPLES}, got {analysis['max_world_samples']}")

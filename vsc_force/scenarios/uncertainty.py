@@ -29,7 +29,7 @@ def _set_path(table: dict, path: str, value) -> None:
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         if isinstance(node, list):
-            if not part.lstrip("-").isdigit() or not -len(node) <= int(part) < len(node):
+            if not part.isdigit() or not -len(node) <= int(part) < len(node):
                 raise ScenarioError(f"uncertainty: {path!r}: no index {part!r} in the plant")
             idx = int(part)
             if last:
@@ -51,7 +51,7 @@ def _set_path(table: dict, path: str, value) -> None:
 def _get_path(table: Mapping, path: str):
     node: Any = table
     for part in path.split("."):
-        if isinstance(node, list) and part.lstrip("-").isdigit() and \
+        if isinstance(node, list) and part.isdigit() and \
                 -len(node) <= int(part) < len(node):
             node = node[int(part)]
         elif isinstance(node, Mapping) and part in node:
