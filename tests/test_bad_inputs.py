@@ -187,7 +187,8 @@ API = [
     (lambda: Scenario.from_dict({}), "missing required key"),
     (lambda: Scenario.load("ums2_paper", ["substeps=100000000"]), "substeps must be between"),
     (lambda: Scenario.load("ums2_paper", ["name=../x"]), "not a plain name"),
-    (lambda: apply_override({"a": [1, 2]}, "a.-1", 3), "negative index"),
+    (lambda: apply_override(Scenario.load("ums2_paper").data, "plant.surfaces.-1.kind",
+                            "plane"), "negative index"),
     (lambda: Scenario.load("ums2_paper", ["plant.disturbance.frequency=true"]), "boolean"),
 ]
 

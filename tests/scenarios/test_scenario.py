@@ -40,7 +40,7 @@ def test_overrides():
 
 @pytest.mark.parametrize("override, message", [
     ("controller.boundry_layer=0.1", "did you mean 'boundary_layer'"),
-    ("plant.frction=0.1", "Valid keys in \\[plant\\]"),
+    ("plant.frction=0.1", "valid keys in \\[plant\\]"),
     ("nonsense=1", "at the top level"),
     ("duration=abc", "duration: expected a number"),
     ("plant.surfaces.3.normal=[1,0,0]", "out of range"),

@@ -21,6 +21,7 @@ from ..control.bounds import BOUND_NAMES, RobustBounds
 from ..exceptions import ScenarioError, SingularJacobian, VscForceError
 from ..model.coordinates import (
     ConstraintCoordinates,
+    COORDINATE_SCALINGS,
     Coordinate,
     PositionCoordinate,
     coordinate_from_spec,
@@ -175,6 +176,10 @@ def psi_components(ctrl: Mapping, robot_hat: Robot, frame: str, surfaces: Surfac
                    q_guess: np.ndarray) -> list[Coordinate]:
     """Ψ's components: the scenario's list, or the arm default built at the guess."""
     spec = ctrl["coordinates"]
+    scaling = ctrl.get("coordinate_scaling", "inertia")
+    if scaling not in COORDINATE_SCALINGS:
+        raise ScenarioError(f"controller.coordinate_scaling: unknown scaling {scaling!r}; "
+                            f"valid scalings are {list(COORDINATE_SCALINGS)}")
     if spec != "default":
         for key in _DEFAULT_PSI_KEYS:
             if key in ctrl:

@@ -232,9 +232,9 @@ def _check_leaf(path: str, kind, value) -> None:
 def _unknown_key(path: str, key: str, valid: Sequence[str]) -> ScenarioError:
     full = f"{path}.{key}" if path else key
     near = difflib.get_close_matches(key, list(valid), n=3, cutoff=0.5)
-    hint = f"; did you mean {' or '.join(repr(n) for n in near)}?" if near else ""
+    hint = f"; did you mean {' or '.join(repr(n) for n in near)}?" if near else ";"
     where = f"in [{path}]" if path else "at the top level"
-    return ScenarioError(f"unknown key {full!r}{hint} Valid keys {where} are "
+    return ScenarioError(f"unknown key {full!r}{hint} valid keys {where} are "
                          f"{sorted(valid)}")
 
 
