@@ -237,7 +237,7 @@ class Experiment:
         pull = self.pull_warning()
         if pull:
             failures.append(pull)
-        scaling = self._scaling_warning(report)
+        scaling = self.scaling_warning(report)
         if scaling:
             notes.append(scaling)
         limit = float(self.scenario.data["analysis"]["warn_condition"])
@@ -289,7 +289,7 @@ class Experiment:
                         "plant.unilateral = false")
         return None
 
-    def _scaling_warning(self, report: BoundsReport) -> str | None:
+    def scaling_warning(self, report: BoundsReport) -> str | None:
         """Names the Ψ component whose effective inertia is far from the others'."""
         psi = self.coordinates_hat.psi
         try:

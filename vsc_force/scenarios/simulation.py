@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..exceptions import SimulationDiverged
+from ..exceptions import SimulationDiverged, VscForceError
 from .builders import robot_model_path
 from .experiment import Experiment
 from .results import SimulationResult
@@ -77,6 +77,12 @@ def _divergence_hint(experiment: Experiment) -> str:
     pull = experiment.pull_warning()
     if pull:
         hints.append(pull)
+    try:
+        scaling = experiment.scaling_warning(experiment.bounds_report())
+    except VscForceError:
+        scaling = None
+    if scaling:
+        hints.append(scaling)
     if not hints:
         hints.append("reduce sample_time or increase substeps, lower the gains (Kp, Ks, Kf) "
                      "or the boundary layer, or check the estimated surfaces")
