@@ -20,8 +20,8 @@ import numpy as np
 from ..control.bounds import BOUND_NAMES, RobustBounds
 from ..exceptions import ScenarioError, SingularJacobian, VscForceError
 from ..model.coordinates import (
-    ConstraintCoordinates,
     COORDINATE_SCALINGS,
+    ConstraintCoordinates,
     Coordinate,
     PositionCoordinate,
     coordinate_from_spec,
