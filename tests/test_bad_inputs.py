@@ -8,8 +8,10 @@ repr or "a integer". The API rows call the Python functions and expect a VscForc
 from __future__ import annotations
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from vsc_force import Scenario, VscForceError
+from vsc_force import Scenario, VscForceError, build_experiment
 from vsc_force.cli import main
 from vsc_force.scenarios.schema import apply_override
 
@@ -203,3 +205,56 @@ def test_api_bad_input(call, needle):
 
 def test_table_size():
     assert len(OVERRIDES) + len(PATH_CASES) + len(API) + 5 >= 80
+
+
+# ------------------------------------------------------------ random overrides
+_KEYS = ["duration", "sample_time", "substeps", "name", "robot.model", "robot.gravity",
+         "robot.locked_values.lift", "plant.friction", "plant.surfaces.0.normal",
+         "plant.surfaces.-1.normal", "plant.surfaces.0.tilt", "plant.disturbance.amplitude",
+         "plant.disturbance.frequency", "plant.link_masses.arm", "plant.link_mass_scale.arm",
+         "plant.payload_frame", "plant.baumgarte_frequency", "controller.kind",
+         "controller.Kp", "controller.Ks", "controller.force", "controller.force.direction",
+         "controller.force.kind", "controller.coordinates", "controller.coordinates.0.scale",
+         "controller.coordinate_scaling", "trajectory.position.offset",
+         "trajectory.position.omega", "trajectory.force.offset", "initial.position_error",
+         "initial.q.lift", "uncertainty.friction", "analysis.time_samples",
+         "analysis.max_world_samples", "plant.unilateral", "controller.bounds.gamma"]
+_VALUES = [
+    "0", "-1", "1e9", "0.3", "nan", "inf", "true", "false", "[]", "[1.0]", "[true]",
+    "[0.0, 0.0]", "[1.0, -0.2, 0.0]", "[0,0,0]", "[0.0, 1.0, 0.0]", "[nan, 0, 0]", "{}",
+    '{ direction = [1.0, 0.0, 0.0] }', '{ kind = "direction", direction = [0.0, 1.0, 0.0] }',
+    '{ kind = "normal" }', '"../../x"', '"nope"', '"none"', '"inertia"', '"tool"', "abc",
+    '[{ kind = "rpy", angle = "yaw" }]', '[{ kind = "joint", joint = "lift" }]',
+    '[{ kind = "position", direction = [0.0, true, 0.0] }]', "100000000", "2", "1.5",
+    "[-30.0]", "1e7",
+]
+
+
+def _one_random_case(overrides) -> None:
+    items = [f"{k}={v}" for k, v in overrides]
+    try:
+        experiment = build_experiment(Scenario.load("ums2_paper", items))
+        experiment.check()
+        experiment.controller.step(0.0, experiment.q0, experiment.v0, experiment.f0)
+    except VscForceError as err:
+        message = str(err)
+        assert message and "np.float64" not in message and " a integer" not in message
+
+
+_CASES = st.lists(st.tuples(st.sampled_from(_KEYS), st.sampled_from(_VALUES)), min_size=1,
+                  max_size=3)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(_CASES)
+def test_300_random_overrides_never_traceback(overrides):
+    _one_random_case(overrides)
+
+
+@settings(max_examples=25, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(_CASES)
+def test_random_overrides_short(overrides):
+    _one_random_case(overrides)
