@@ -161,13 +161,26 @@ def test_singular_start_says_the_robot_is_singular(newcomer):
         build_experiment(sc)
 
 
+def test_massless_link_names_the_joint(newcomer):
+    urdf = newcomer.parent / "robots" / "zero.urdf"
+    start = PLANAR3.index('<link name="link3">')
+    end = PLANAR3.index("</link>", start)
+    link3 = _link("link3", 0.15, 0.0).replace('iyy="0.0"', 'iyy="0"').replace(
+        'izz="0.0"', 'izz="0"').replace('ixx="1e-4"', 'ixx="0"').strip()
+    urdf.write_text(PLANAR3[:start] + link3[: -len("</link>")] + PLANAR3[end:])
+    sc = Scenario.load(newcomer, ['robot.model="robots/zero.urdf"'])
+    with pytest.raises(ScenarioError, match=r"M\(q\) is singular \(joint\(s\) \['j3'\]"):
+        build_experiment(sc)
+
+
 def test_singular_psi_choice_says_psi(newcomer):
     # Ψ = position along the normal duplicates Φ: the robot is regular, Ψ is not.
     sc = Scenario.load(newcomer, [
         'controller.coordinates=[{kind="position",direction=[1.0,0.0,0.0]},'
         '{kind="rpy",angle="yaw"}]'])
-    with pytest.raises(ScenarioError, match="choice of Psi is singular"):
+    with pytest.raises(ScenarioError, match="choice of Psi is singular") as info:
         build_experiment(sc)
+    assert str(info.value).startswith("controller.coordinates")
 
 
 @pytest.mark.parametrize("override, needle", [

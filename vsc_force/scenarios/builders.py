@@ -154,6 +154,14 @@ def surface_stack(specs, key: str) -> SurfaceStack:
         raise ScenarioError(f"{key}: at least one surface is needed")
     surfaces = []
     for i, spec in enumerate(specs):
+        for name in ("normal", "axis", "tilt_axis", "shift_direction"):
+            value = spec.get(name) if isinstance(spec, Mapping) else None
+            if isinstance(value, list) and all(isinstance(x, int | float) for x in value):
+                with np.errstate(all="ignore"):
+                    norm = float(np.linalg.norm(np.asarray(value, dtype=float)))
+                if np.all(np.isfinite(value)) and not np.isfinite(norm):
+                    raise ScenarioError(f"{key}.{i}.{name}: {shown(value)} is too large (its "
+                                        "norm overflows); give a direction of moderate size")
         with key_context(f"{key}.{i}"):
             surfaces.append(surface_from_spec(spec))
     with key_context(key):
@@ -371,3 +379,26 @@ def explained_singularity(robot: Robot, frame: str, q: np.ndarray, key: str):
         yield
     except SingularJacobian as err:
         raise ScenarioError(f"{key}: {err}; {singular_reason(robot, frame, q)}") from err
+
+
+def check_inertia(robot: Robot, q: np.ndarray, key: str) -> None:
+    """Refuse a robot whose joint-space inertia M(q) is singular (massless links).
+
+    Raises:
+        ScenarioError: cond(M(q)) > 1e12 or M(q) is not finite; names the joints whose
+            diagonal entry of M is (nearly) zero: they move no mass or inertia.
+    """
+    M = robot.terms(q, np.zeros(robot.nv), robot.model.nframes - 1).M
+    with np.errstate(all="ignore"):
+        cond = float(np.linalg.cond(M)) if np.all(np.isfinite(M)) else np.inf
+    if cond <= 1e12:
+        return
+    diag = np.abs(np.diag(M))
+    idx = [i for i in range(robot.nv) if not diag[i] > 1e-9 * max(float(diag.max()), 1e-300)]
+    names = [robot.joint_names[j - 1] for j in range(1, robot.model.njoints)
+             if robot.model.joints[j].idx_v in idx]
+    what = (f"joint(s) {names} move no mass or inertia" if names
+            else f"its condition number is {cond:.3g}")
+    raise ScenarioError(f"{key}: the joint-space inertia M(q) is singular ({what}); give the "
+                        "links they carry a positive mass and inertia in the URDF (or via "
+                        "link_masses)")

@@ -49,6 +49,7 @@ from .builders import (
     bounds_from,
     check_force_directions,
     check_independent,
+    check_inertia,
     explained_singularity,
     force_selection,
     inertia_scales,
@@ -350,6 +351,8 @@ def build_experiment(scenario: Scenario) -> Experiment:
     with key_context("initial.q"):
         q_guess = base.configuration(init.get("q") or {})
     p_guess = base.frame_position(q_guess, frame)
+    check_inertia(robot, q_guess, "plant (robot.model and plant.link_masses)")
+    check_inertia(robot_hat, q_guess, "controller (robot.model and controller.link_masses)")
     check_independent(hat_surfaces, p_guess, "controller.surfaces")
     check_independent(true_surfaces, p_guess, "plant.surfaces")
     ctrl = data["controller"]
