@@ -42,6 +42,7 @@ OVERRIDES = [
     (["controller.Kp.-1=3"], "negative index"),
     (["plant.surfaces.5.normal=[1.0,0.0,0.0]"], "index 5 is out of range"),
     (["plant.surfaces.x=1"], "is a list; use an index"),
+    (["substeps.x=1"], "substeps: is an integer, it has no key 'x'"),
     (["nokey=1"], "unknown key 'nokey'"),
     (["plant.frictoin=0.1"], "did you mean 'friction'"),
     (["plant.friction=-0.1"], "plant.friction must be non-negative"),

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .experiment import build_experiment
 from .figures import comparison_figure, run_figures
+from .outputs import output_dir, write_atomic
 from .schema import Scenario
 from .simulation import simulate
 
@@ -57,7 +58,7 @@ def run_demo(out: Path, quiet: bool = False) -> list[dict]:
     Returns:
         The summaries, in the order of :data:`RUNS`.
     """
-    out = Path(out)
+    out = output_dir(out, "demo output folder")
     summaries, rows, results = [], [], {}
     for name, scenario_name, overrides in RUNS:
         scenario = Scenario.load(scenario_name, list(overrides))
@@ -76,7 +77,7 @@ def run_demo(out: Path, quiet: bool = False) -> list[dict]:
     comparison_figure([results["ums2_paper_reaching"], results["ums2_paper_reaching_nominal"]],
                       ["VSC", "nominal (ε = 0)"], out / "comparison_ums2_paper_reaching.png")
     table = markdown_table(rows)
-    (out / "table.md").write_text(table + "\n")
+    write_atomic(out / "table.md", table + "\n")
     print(table)
     print(f"\nfigures, summaries and results in {out}/")
     return summaries

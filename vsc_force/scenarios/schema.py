@@ -358,7 +358,8 @@ def apply_override(data: dict, key: str, value) -> None:
             node = node[part]
             schema = schema.get(part) if isinstance(schema, dict) else None
         else:
-            raise ScenarioError(f"{where}: is a {_type_name(node)}, it has no key {part!r}")
+            kind = _type_name(node)
+            raise ScenarioError(f"{where}: is {_article(kind)} {kind}, it has no key {part!r}")
         trail.append(part)
 
 
