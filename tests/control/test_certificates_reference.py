@@ -24,7 +24,7 @@ from vsc_force.model.trajectories import Cosine
 K1, K2 = 20.0, 30.0                 # k_r', k_r''
 NORM_M_HAT, NORM_C_HAT, NORM_G_HAT, NORM_B_HAT, NORM_C = 25.0, 1.5, 80.0, 1.0, 5.0
 DM, DC, DG, DB, DF, GAMMA = 0.5, 0.4, 2.0, 0.02, 1.5, 0.05
-KF, KP, KS, EPS1, DELTA = [0.5], [4.0, 6.0], [3.0, 5.0, 7.0], 0.6, 0.2
+KF, KP, KS, EPS1, DELTA = [0.5], [4.0, 6.0], [30.0, 40.0, 50.0], 0.6, 0.2
 POS = dict(offset=[0.1, -0.2], amplitude=[0.2, 0.1], omega=3.0)    # r_pd(t)
 FORCE = dict(offset=[40.0], amplitude=[5.0], omega=2.0)            # f_d(t) [N]
 S0 = np.array([0.3, -0.4, 0.5])
@@ -90,13 +90,15 @@ def certify(k1=K1, delta_M=DM):
 
 def test_reaching_constants_by_hand():
     _, reach = certify()
-    c3, c4 = 3.0 / K2, EPS1 / 3.0 * math.sqrt(K2 / K1)
+    c3, c4 = 30.0 / K2, EPS1 / 30.0 * math.sqrt(K2 / K1)
     V0 = 0.5 * S0 @ M0 @ S0
     assert reach.c3 == pytest.approx(c3, rel=1e-14)
     assert reach.c4 == pytest.approx(c4, rel=1e-14)
     assert reach.V0 == pytest.approx(V0, rel=1e-14)
     assert reach.t_r == pytest.approx(math.log(1 + math.sqrt(2 * V0 / K1) / c4) / c3, rel=1e-13)
-    assert reach.t_r > 0.5                   # the envelope matters over TIMES
+    # The envelope of Eq. (28) meets the layer level kbar Δ inside TIMES (both pieces).
+    assert 0.5 < reach.t_r and reach.envelope(TIMES[-1]) < math.sqrt(K2 / K1) * DELTA
+    assert reach.envelope(0.0) > 2 * math.sqrt(K2 / K1) * DELTA
 
 
 def test_every_term_alive_c6_positive():
