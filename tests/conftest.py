@@ -14,9 +14,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import os
+
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import settings
+
+# Hypothesis: "ci" (the default) draws the same examples on every run and machine; "dev"
+# (HYPOTHESIS_PROFILE=dev) draws new random ones each run (docs/testing.md).
+settings.register_profile("ci", derandomize=True, database=None, max_examples=50,
+                          deadline=None, print_blob=True)
+settings.register_profile("dev", max_examples=500, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 from vsc_force import (
     ConstraintCoordinates,

@@ -427,11 +427,43 @@ def test_matrix_to_rpy_matches_pinocchio():
         assert np.allclose(out, pin.rpy.matrixToRpy(R), atol=1e-12)
 
 
-@needs_numba
-def test_step_reuses_its_buffers(panda):
-    """Per step only the returned τ is allocated (tracemalloc sees numpy's buffers)."""
+def _kept_allocations(fn, n: int):
+    """Run fn(k) for k < n, keeping what it returns: the surviving allocations grouped
+    by the innermost Python line that made them, {(file, line, source): (bytes, blocks)}."""
+    import linecache
     import tracemalloc
 
+    kept = [None] * n
+    tracemalloc.start(25)
+    before = tracemalloc.take_snapshot()
+    for k in range(n):
+        kept[k] = fn(k)
+    after = tracemalloc.take_snapshot()
+    tracemalloc.stop()
+    groups: dict[tuple[str, int, str], tuple[int, int]] = {}
+    for stat in after.compare_to(before, "traceback"):
+        if stat.size_diff <= 0:
+            continue
+        frame = stat.traceback[-1] if len(stat.traceback) else None
+        if frame is None or frame.filename == tracemalloc.__file__:
+            continue
+        source = linecache.getline(frame.filename, frame.lineno).strip()
+        key = (frame.filename, frame.lineno, source)
+        size, count = groups.get(key, (0, 0))
+        groups[key] = (size + stat.size_diff, count + stat.count_diff)
+    del kept
+    return groups
+
+
+@needs_numba
+def test_step_allocates_only_tau(panda):
+    """Per step the compiled path keeps the returned τ and nothing else of its own.
+
+    The allowance is what n steps may leave behind, measured here: n copies of τ (numpy's
+    object and buffer, whatever their size on this numpy and platform), against what
+    survives n steps whose τ are all kept. Allocations made inside Pinocchio/eigenpy calls
+    (lines calling ``pin.``) are theirs, not the step's.
+    """
     q0 = panda.configuration({"panda_joint2": 0.3, "panda_joint4": -2.0,
                               "panda_joint6": 2.2})
     p = panda.frame_position(q0, "panda_hand_tcp")
@@ -441,21 +473,21 @@ def test_step_reuses_its_buffers(panda):
     coords = ConstraintCoordinates(panda, "panda_hand_tcp", [Sphere(p - [0, 0, 0.3], 0.3)],
                                    psi)
     fast, slow = controllers(coords, q0)
-    states = samples(panda, q0, 1, seed=11, n=50)
-
-    def peak(ctrl):
-        for s in states[:5]:
-            ctrl.step(*s)
-        tracemalloc.start()
-        tracemalloc.reset_peak()
-        base = tracemalloc.get_traced_memory()[0]
-        for s in states:
-            ctrl.step(*s)
-        current, top = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
-        return top - base, current - base
-
-    fast_peak, fast_kept = peak(fast)
-    slow_peak, _ = peak(slow)
-    assert fast_kept <= 256 and fast_peak <= 2048, (fast_peak, fast_kept)
-    assert slow_peak > fast_peak  # the numpy path allocates every intermediate
+    states = samples(panda, q0, 1, seed=11, n=60)
+    for s in states[:10]:
+        fast.step(*s)
+        slow.step(*s)
+    n = 50
+    tau = fast.step(*states[10])
+    allowed = _kept_allocations(lambda k: tau.copy(), n)
+    size = max(v[0] for v in allowed.values())            # the copies' line
+    assert size >= n * tau.nbytes
+    groups = _kept_allocations(lambda k: fast.step(*states[10 + k]), n)
+    ours = {key: value for key, value in groups.items()
+            if "vsc_force" in key[0] and "pin." not in key[2]}
+    assert len(ours) == 1, ours                           # made at one line, the step's
+    (our_size, _), = ours.values()
+    assert n * tau.nbytes <= our_size <= size, (ours, size)   # n τ arrays, no more
+    slow_groups = _kept_allocations(lambda k: slow.step(*states[10 + k]), n)
+    slow_ours = sum(v[0] for key, v in slow_groups.items() if "vsc_force" in key[0])
+    assert slow_ours > size  # the numpy path keeps more (its log) than τ

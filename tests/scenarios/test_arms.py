@@ -26,6 +26,14 @@ from vsc_force.scenarios.schema import builtin_names
 ARMS = ("panda_tilted_plane", "ur5_sphere", "kinova_plane", "panda_groove")
 NV = {"panda_tilted_plane": 7, "ur5_sphere": 6, "kinova_plane": 6, "panda_groove": 7}
 M = {"panda_tilted_plane": 1, "ur5_sphere": 1, "kinova_plane": 1, "panda_groove": 2}
+# Limits after reaching: max |e_p| [m] and rms e_f [N], about 1.3x and 1.4x the values
+# measured with `vsc-force run NAME` (in the comments: max |e_p| mm, rms e_f N).
+LIMITS = {
+    "panda_tilted_plane": (1.0e-3, 0.075),   # 0.751 mm, 0.0522 N
+    "ur5_sphere": (1.0e-3, 0.17),            # 0.770 mm, 0.118 N
+    "kinova_plane": (1.0e-3, 0.24),          # 0.749 mm, 0.172 N
+    "panda_groove": (1.25e-3, 0.115),        # 0.953 mm, 0.0819 N
+}
 
 
 def fails(capsys, *argv) -> str:
@@ -65,8 +73,10 @@ def test_arm_scenario_meets_acceptance(summaries, name):
     assert not [e for e in s["events"] if e.get("kind") == "lift-off"]
     assert s["max_constraint_residual"] <= 1e-6
     assert s["reaching_time"] is not None
-    assert s["max_abs_position_error_after_reaching"] <= 2e-3
-    assert s["rms_force_error_after_reaching"] <= 0.05 * s["mean_desired_force"]
+    max_e_p, rms_e_f = LIMITS[name]
+    assert s["max_abs_position_error_after_reaching"] <= max_e_p
+    assert s["rms_force_error_after_reaching"] <= rms_e_f
+    assert s["rms_force_error_after_reaching"] <= 0.05 * s["mean_desired_force"]  # docs/arms.md
     assert s["min_force"] > 0.0
     # The plant is uncertain: the computed gamma of Eq. (20) is nonzero and below 1.
     assert 0.0 < s["bounds_computed"]["gamma"] < 1.0

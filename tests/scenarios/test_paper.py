@@ -36,13 +36,17 @@ def torque_reversals(tau):
 
 
 def test_position_tracking(paper):
-    assert np.max(np.abs(paper.e_p)) <= 2e-3
+    # Measured 0.909 mm (max |e_p|, both paths); the limit leaves a 30 % margin.
+    assert np.max(np.abs(paper.e_p)) <= 1.2e-3
 
 
 def test_force_tracking_outside_transients(paper):
     t, e_f = paper.t, np.abs(paper.e_f[:, 0])
     outside = ~((t < 0.1) | ((t >= 1.9) & (t <= 2.1)))
-    assert np.max(e_f[outside]) <= 1.0
+    # Measured max 0.246 N outside the transients and rms 0.179 N over the whole run
+    # (the README's 0.18 N); the limits leave about 40 % margin.
+    assert np.max(e_f[outside]) <= 0.35
+    assert np.sqrt(np.mean(paper.e_f[:, 0] ** 2)) <= 0.25
     # The friction reversal at t = 2 s is visible (the paper's "sudden changes").
     assert np.max(e_f[(t >= 1.9) & (t <= 2.1)]) > 5 * np.max(e_f[outside & (t > 1.0)])
 
