@@ -347,18 +347,57 @@ def test_meshcat_server_listens_on_localhost_only():
             assert listening.get(port) == {"0100007F"}, (port, listening.get(port))
 
 
-def test_play_streams_the_run_at_real_time_times_speed(ums2_run):
+def test_play_streams_the_run_at_real_time_times_speed(ums2_run, monkeypatch):
+    """Pacing judged from the frames' own timestamps, not from the call's wall time.
+
+    Each drawn frame is stamped (the player's clock); a frame is never drawn before it is
+    due, (t_i - t_0)/speed after the start, frames come in order, the first and the last
+    are drawn, and a skipped frame was skipped because its successor was already due. A
+    slow or loaded machine can only make frames late (and skipped), never early.
+    """
+    import types
+
     import meshcat
 
+    from vsc_force.viewing import player
+
     run = ums2_run
+    clock: list[float] = []
+    stamps: list[tuple[float, int]] = []
+    real_draw = player._draw_sample
+
+    def perf_counter():
+        clock.append(time.perf_counter())
+        return clock[-1]
+
+    def draw(scene, motion, i, trace=True):
+        if clock:   # during play_frames (the first frame is drawn before it starts)
+            stamps.append((time.perf_counter() - clock[0], i))
+        return real_draw(scene, motion, i, trace=trace)
+
+    monkeypatch.setattr(player, "time", types.SimpleNamespace(perf_counter=perf_counter,
+                                                              sleep=time.sleep))
+    monkeypatch.setattr(player, "_draw_sample", draw)
+    speed = 8.0
     with LocalMeshcatServer() as server:
         vis = meshcat.Visualizer(zmq_url=server.zmq_url)
-        start = time.perf_counter()
-        play(run.robot, run.frame, run.t, run.q, viewer=vis, speed=8.0,
+        play(run.robot, run.frame, run.t, run.q, viewer=vis, speed=speed,
              wait_for_browser=False, **run.arrays())
-        elapsed = time.perf_counter() - start
         scene = vis.static_html()
-    assert 0.45 < elapsed < 3.0, elapsed  # 4 s of motion at 8x is 0.5 s
+    indices = ContactMotion.from_arrays(run.robot, run.frame, run.t, run.q).frame_indices(
+        30.0 / speed)
+    due = (run.t[indices] - run.t[indices[0]]) / speed
+    drawn = [i for _, i in stamps]
+    assert drawn[0] == indices[0] and drawn[-1] == indices[-1]
+    assert drawn == sorted(drawn) and set(drawn) <= set(indices.tolist())
+    position = {int(i): k for k, i in enumerate(indices)}
+    for stamp, i in stamps:
+        assert stamp >= due[position[i]] - 1e-6, (stamp, due[position[i]])  # never early
+    assert len(drawn) >= 2
+    for k, i in enumerate(indices[:-1]):   # a frame skipped: its successor was due
+        if int(i) not in drawn:
+            later = [stamp for stamp, j in stamps if j > i]
+            assert later and later[0] >= due[k + 1] - 1e-6
     blobs = re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)', scene)
     transforms = {}
     for blob in blobs:
