@@ -12,21 +12,13 @@ that J_q is nonsingular by construction; states with cond(J_q) > 1e6 are skipped
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from hypothesis import settings
-
-# Hypothesis: "ci" (the default) draws the same examples on every run and machine; "dev"
-# (HYPOTHESIS_PROFILE=dev) draws new random ones each run (docs/testing.md).
-settings.register_profile("ci", derandomize=True, database=None, max_examples=50,
-                          deadline=None, print_blob=True)
-settings.register_profile("dev", max_examples=500, deadline=None, print_blob=True)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 from vsc_force import (
     ConstraintCoordinates,
@@ -39,6 +31,13 @@ from vsc_force import (
     Sphere,
     SurfaceStack,
 )
+
+# Hypothesis: "ci" (the default) draws the same examples on every run and machine; "dev"
+# (HYPOTHESIS_PROFILE=dev) draws new random ones each run (docs/testing.md).
+settings.register_profile("ci", derandomize=True, database=None, max_examples=50,
+                          deadline=None, print_blob=True)
+settings.register_profile("dev", max_examples=500, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 UMS2_GRAVITY = (0.0, -9.8, 0.0)
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")

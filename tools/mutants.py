@@ -142,14 +142,15 @@ MUTANTS = (
     Mutant("impulse-identity-metric", "touch-down velocity projected in the identity metric",
            ((PLANT, r"Y = self\._minv\(q\) @ A\.T(\s+mult = np\.linalg\.solve)", r"Y = A.T\1"),),
            (PLANT_REF, "tests/plant/test_plant.py")),
-    Mutant("touchdown-position-identity", "touch-down position correction in the identity "
-           "metric", ((PLANT, r"Y = self\._minv\(q\) @ A\.T(\s+q = pin\.integrate)", r"Y = A.T\1"),),
+    Mutant("touchdown-position-identity",
+           "touch-down position correction in the identity metric",
+           ((PLANT, r"Y = self\._minv\(q\) @ A\.T(\s+q = pin\.integrate)", r"Y = A.T\1"),),
            (PLANT_REF, "tests/plant/test_plant.py")),
 )
 
 
 class AnchorError(SystemExit):
-    pass
+    """A mutant's anchor is missing or ambiguous (stops the run with its message)."""
 
 
 def apply(mutant: Mutant, root: Path) -> None:
@@ -172,6 +173,7 @@ def apply(mutant: Mutant, root: Path) -> None:
 
 
 def fresh_copy(work: Path) -> Path:
+    """A clean copy of the package, tests, robots and pyproject.toml under work/repo."""
     root = work / "repo"
     if root.exists():
         shutil.rmtree(root)
@@ -185,6 +187,7 @@ def fresh_copy(work: Path) -> Path:
 
 
 def environment(root: Path, work: Path, path: str) -> dict[str, str]:
+    """The environment of a mutant's pytest run: the copy first, numba's cache shared."""
     env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=str(work / "numba"),
                PYTHONDONTWRITEBYTECODE="1")
     env.pop("VSC_FORCE_NO_JIT", None)
@@ -219,6 +222,7 @@ def run(mutant: Mutant, work: Path, verbose: bool) -> tuple[bool, list[str], flo
 
 
 def main(argv=None) -> int:
+    """Run the selected mutants (default all); 0 when every one is killed."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("names", nargs="*", help="mutants to run (default all)")
     parser.add_argument("--list", action="store_true", help="list the mutants and exit")

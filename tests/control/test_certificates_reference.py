@@ -94,10 +94,10 @@ def test_reaching_constants_by_hand():
     V0 = 0.5 * S0 @ M0 @ S0
     assert reach.c3 == pytest.approx(c3, rel=1e-14)
     assert reach.c4 == pytest.approx(c4, rel=1e-14)
-    assert reach.V0 == pytest.approx(V0, rel=1e-14)
+    assert pytest.approx(V0, rel=1e-14) == reach.V0
     assert reach.t_r == pytest.approx(math.log(1 + math.sqrt(2 * V0 / K1) / c4) / c3, rel=1e-13)
     # The envelope of Eq. (28) meets the layer level kbar Δ inside TIMES (both pieces).
-    assert 0.5 < reach.t_r and reach.envelope(TIMES[-1]) < math.sqrt(K2 / K1) * DELTA
+    assert reach.t_r > 0.5 and reach.envelope(TIMES[-1]) < math.sqrt(K2 / K1) * DELTA
     assert reach.envelope(0.0) > 2 * math.sqrt(K2 / K1) * DELTA
 
 
@@ -137,7 +137,9 @@ def test_c6_negative_gives_no_certificate():
     c6 = (2.0 - K * (DM + GAMMA * NORM_M_HAT)) * KF[0] - K * (DB + GAMMA * NORM_B_HAT)
     assert c6 < 0 and out.c6 == pytest.approx(c6, rel=1e-13)
     assert out.holds is False
-    assert out.margin == -math.inf and out.c5_max == math.inf
+    assert out.margin == -math.inf
+    assert out.c5_max == math.inf
     assert f"{c6:.4g}" in out.reason
     d = out.as_dict()
-    assert d["margin"] is None and d["c5_max"] is None
+    assert d["margin"] is None
+    assert d["c5_max"] is None

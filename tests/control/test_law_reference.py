@@ -55,7 +55,7 @@ def f_d(t):
 
 def hand_torque(t, q, v, f, integral, delta):
     """τ of Eqs. (21)-(25) with the boundary layer Δ; returns (τ, s, ε)."""
-    y, x = q
+    y = q[0]
     y_dot = v[0]
     rp, drp, ddrp = r_pd(t)
     e_p = y - rp                                         # Eq. 19
@@ -134,7 +134,7 @@ def test_every_term_of_eq25_moves_the_torque(path):
     ctrl = controller(path, 0.1)
     t, q, v, f = 0.7, np.array([0.41, 0.002]), np.array([0.3, 0.01]), 27.0
     tau = ctrl.step(t, q, v, np.array([f]))
-    tau_ref, s, eps = hand_torque(t, q, v, f, 0.0, 0.1)
+    tau_ref, s, _ = hand_torque(t, q, v, f, 0.0, 0.1)
     assert np.allclose(tau, tau_ref, rtol=1e-12)
     unit = JQ.T @ (s / max(np.linalg.norm(s), 0.1))
     for term in (GAMMA * np.linalg.norm(tau_ref), DB * f, DG, DF, EPS1):
@@ -146,7 +146,7 @@ def test_force_integral_is_a_trapezoid_over_uneven_samples(path):
     rng = np.random.default_rng(5)
     times = uneven_times(60, rng)
     e_f = rng.uniform(-5.0, 5.0, size=times.size) + 3.0 * np.sin(7.0 * times)
-    for t, e in zip(times, e_f):
+    for t, e in zip(times, e_f, strict=True):
         rp, drp, _ = r_pd(t)
         ctrl.step(float(t), np.array([rp, 0.0]), np.array([drp, 0.0]), np.array([f_d(t) + e]))
     trapezoid = float(np.sum(0.5 * np.diff(times) * (e_f[1:] + e_f[:-1])))

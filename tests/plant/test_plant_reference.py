@@ -71,7 +71,8 @@ def test_baumgarte_dynamics_off_the_surface(ur5, path, zeta, omega):
     plant = make_plant(ur5, path, [Plane(p - phi0 * n, n)], unilateral=False,
                        baumgarte_damping=zeta, baumgarte_frequency=omega)
     v = 0.3 * rng.normal(size=6)
-    tau = pin.computeGeneralizedGravity(ur5.model, ur5.model.createData(), Q0) + 5 * rng.normal(size=6)
+    tau = (pin.computeGeneralizedGravity(ur5.model, ur5.model.createData(), Q0)
+           + 5 * rng.normal(size=6))
     out = plant.dynamics(0.0, Q0, v, tau, active=[True])
     phi, phi_dot = float(n @ (p - (p - phi0 * n))), float(n @ J @ v)
     assert out.phi[0] == pytest.approx(phi, rel=1e-9) and out.phi_dot[0] == pytest.approx(phi_dot)
