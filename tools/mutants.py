@@ -251,9 +251,15 @@ def main(argv=None) -> int:
             dead, failed, seconds = run(m, work, args.verbose)
             killed += dead
             verdict = "killed" if dead else "SURVIVED"
+            per_file: dict[str, int] = {}
+            for test in failed:
+                name = test.split("::")[0].rsplit("/", 1)[-1]
+                per_file[name] = per_file.get(name, 0) + 1
             print(f"{m.name:30s} {verdict:8s} {len(failed):3d} failing tests "
-                  f"({seconds:.0f} s): {', '.join(failed[:6])}"
-                  f"{' ...' if len(failed) > 6 else ''}", flush=True)
+                  f"({seconds:.0f} s): " + ", ".join(f"{k} {v}" for k, v in per_file.items()),
+                  flush=True)
+            if args.verbose:
+                print("  " + "\n  ".join(failed))
     print(f"score: {killed}/{len(selected)} killed")
     return 0 if killed == len(selected) else 1
 
