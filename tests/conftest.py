@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import settings
 
 from vsc_force import (
     ConstraintCoordinates,
@@ -37,6 +38,13 @@ from vsc_force import (
 )
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
 from vsc_force.plant import backends as plant_backends
+
+# Hypothesis: "ci" (the default) draws the same examples on every run and machine; "dev"
+# (HYPOTHESIS_PROFILE=dev) draws new random ones each run (docs/testing.md).
+settings.register_profile("ci", derandomize=True, database=None, max_examples=50,
+                          deadline=None, print_blob=True)
+settings.register_profile("dev", max_examples=500, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 UMS2_GRAVITY = (0.0, -9.8, 0.0)
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
