@@ -135,6 +135,8 @@ def _cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / scenario.name
     result.save(out)
     print_summary(result.summary())
+    for warning in result.info.get("run_warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
     return 0
 

@@ -260,6 +260,14 @@ class VscController:
             return self._fast.integral.copy()
         return self._integral.copy()
 
+    def set_integral(self, value: np.ndarray) -> None:
+        """Overwrite ∫ e_f dt (m) [N s], e.g. to clamp it (anti-windup, both paths)."""
+        value = np.asarray(value, dtype=float).reshape(self.m)
+        if self._fast is not None:
+            self._fast.integral[:] = value
+        else:
+            self._integral = value.copy()
+
     @property
     def log(self) -> ControllerLog | None:
         """What the last :meth:`step` computed (a snapshot), or None before the first."""

@@ -54,7 +54,9 @@ from ..model.robot import Robot
 from ..model.surfaces import MOTION_KEYS, SurfaceStack, surface_from_spec
 from ..model.trajectories import Trajectory, trajectory_from_spec
 from ..model.transformed import transformed_dynamics
+from ..plant.compliant import contact_plant
 from ..plant.front import Plant
+from .realism import Realism, build_realism
 from .schema import Scenario
 
 
@@ -176,6 +178,7 @@ class Experiment:
     e_p0: np.ndarray
     worlds: list[WorldSample]
     bounds_configured: RobustBounds | None
+    realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -569,6 +572,7 @@ def build_experiment(scenario: Scenario) -> Experiment:
         plant = Plant(robot, frame, true_surfaces, friction=float(plant_spec["friction"]),
                       disturbance=disturbance, unilateral=bool(plant_spec["unilateral"]),
                       **plant_options)
+        plant = contact_plant(plant_spec.get("contact"), plant)
     selection = _force_selection(data["controller"]["force"], m)
 
     traj = data["trajectory"]
@@ -627,4 +631,5 @@ def build_experiment(scenario: Scenario) -> Experiment:
     with _context("controller"):
         experiment.controller = VscController(coords_hat, selection, gains, used, position,
                                               force, kind=ctrl["kind"])
+    experiment.realism = build_realism(experiment)
     return experiment

@@ -19,7 +19,8 @@ import numpy as np
 from ..exceptions import VscForceError
 
 ARRAY_KEYS = ("t", "q", "v", "tau", "f", "f_d", "r_p", "r_pd", "e_p", "e_f", "s", "phi", "lam")
-EXTRA_ARRAY_KEYS = ("p", "F", "phi_hat", "eps", "f_d_world", "active")
+EXTRA_ARRAY_KEYS = ("p", "F", "phi_hat", "eps", "f_d_world", "active", "f_true",
+                    "penetration")
 SUMMARY_KEYS = ("scenario", "duration", "sample_time", "max_abs_position_error",
                 "max_abs_position_error_after_reaching", "rms_position_error",
                 "max_abs_force_error", "rms_force_error", "min_force", "contact_lost",

@@ -59,6 +59,7 @@ BOOL = "boolean"
 NUMBERS = "list of numbers"
 STRINGS = "list of strings"
 NUMBER_OR_NUMBERS = "number or list of numbers"
+STRING_OR_NUMBERS = "string or list of numbers"
 
 _MODEL_KEYS = {
     "link_masses": _Open(NUMBER, "link name"),
@@ -74,6 +75,7 @@ SCHEMA: dict[str, Any] = {
     "duration": NUMBER,
     "sample_time": NUMBER,
     "substeps": INTEGER,
+    "seed": INTEGER,
     "robot": {
         "model": STRING,
         "contact_frame": STRING,
@@ -89,6 +91,8 @@ SCHEMA: dict[str, Any] = {
         "baumgarte_frequency": NUMBER,
         "sliding_regularization": NUMBER,
         "max_residual": NUMBER,
+        "sensor": _Table("sensor"), "contact": _Table("contact"),       # issue 11
+        "torque_limits": STRING_OR_NUMBERS, "joint_limits": STRING,
         **_MODEL_KEYS,
     },
     "controller": {
@@ -104,6 +108,7 @@ SCHEMA: dict[str, Any] = {
         "Ks": NUMBER_OR_NUMBERS,
         "eps1": NUMBER,
         "boundary_layer": NUMBER,
+        "force_input": _Table("force input"),
         "bounds": {
             "delta_M": NUMBER, "delta_C": NUMBER, "delta_g": NUMBER, "delta_B": NUMBER,
             "delta_F": NUMBER, "gamma": NUMBER,
@@ -188,6 +193,9 @@ def _check_leaf(path: str, kind, value) -> None:
         bad = not isinstance(value, list) or not all(_is_number(x) for x in value)
     elif kind == STRINGS:
         bad = not isinstance(value, list) or not all(isinstance(x, str) for x in value)
+    elif kind == STRING_OR_NUMBERS:
+        bad = not (isinstance(value, str) or (isinstance(value, list)
+                                              and all(_is_number(x) for x in value)))
     elif kind == NUMBER_OR_NUMBERS:
         bad = not (_is_number(value) or (isinstance(value, list) and value
                                          and all(_is_number(x) for x in value)))

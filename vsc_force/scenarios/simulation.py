@@ -18,6 +18,7 @@ import numpy as np
 
 from ..exceptions import SimulationDiverged
 from .experiment import Experiment
+from .realism import build_realism
 from .results import SimulationResult
 
 
@@ -68,9 +69,11 @@ def simulate(experiment: Experiment, duration: float | None = None,
         "phi": np.empty((n, m)), "lam": np.empty((n, m)), "p": np.empty((n, 3)),
         "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)), "eps": np.empty(n),
         "f_d_world": np.empty((n, 3)), "active": np.empty((n, m), dtype=bool),
+        "f_true": np.empty((n, m)), "penetration": np.empty((n, m)),
     }
+    realism = experiment.realism or build_realism(experiment)  # sensor, limits (issue 11)
     plant.reset()
-    ctrl.reset()
+    realism.reset()  # resets the controller too
     q, v = experiment.q0.copy(), experiment.v0.copy()
     tau_prev = None
     wall = time.perf_counter()
@@ -84,8 +87,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
             f = np.asarray(experiment.f0, dtype=float)
         else:
             dyn = plant.dynamics(t, q, v, tau_prev)
-            f = T @ dyn.F
-        tau = ctrl.step(t, q, v, f)
+            f = realism.read(dyn.F, T, experiment.f0)
+        tau = realism.stage.step(t, q, v, f)
         if not np.all(np.isfinite(tau)):
             raise SimulationDiverged(
                 f"the controller returned a non-finite torque at t = {t:.6g} s; J^_q may be "
@@ -101,6 +104,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
         rec["phi"][k], rec["lam"][k] = dyn.phi, dyn.lam
         rec["active"][k] = dyn.active
         rec["p"][k], rec["F"][k] = p, dyn.F
+        rec["f_true"][k], rec["penetration"][k] = T @ dyn.F, realism.penetration(plant, q)
         rec["phi_hat"][k], rec["eps"][k] = log.phi_hat, log.eps
         # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
         Dt = D_hat.T
@@ -109,7 +113,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
             progress(t, duration)
         if k == n - 1:
             break
-        q, v = plant.advance(t, q, v, tau, Ts, substeps)
+        q, v = realism.advance(plant, t, q, v, tau, Ts, substeps)
         tau_prev = tau
     wall = time.perf_counter() - wall
     if progress is not None:
@@ -127,6 +131,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
         info["reaching_time_bound"] = None
         info["contact_certificate"] = None
     info["controller_kind"] = ctrl.kind
+    info.update(realism.summary())
+    info["run_warnings"] = realism.warnings()
     return SimulationResult(arrays=rec, events=[_event_dict(e) for e in plant.events],
                             scenario=sc.data, info=info,
                             boundary_layer=ctrl.gains.boundary_layer)

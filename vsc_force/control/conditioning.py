@@ -1,0 +1,176 @@
+"""Controller input conditioning (``[controller.force_input]``) and output limits.
+
+A stage in front of :meth:`VscController.step`: the force reading is clamped to ±range
+(counted), optionally low-passed, and handed to the law (so ε of Eq. 25 sees the
+conditioned reading); the torque is clipped to the actuators' limits; after the step ∫e_f
+is clamped to ±integral_limit (anti-windup) and, while the torque saturates, kept at its
+value before the step (conditional integration). Defaults: range = 3 max|f_d| + 10 N,
+integral_limit = Δ / K_f (so that K_f |∫e_f| ≤ Δ), no filter. See docs/theory.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import ScenarioError
+from ..validation import real, vector
+
+FORCE_INPUT_KEYS = ("range", "filter_hz", "integral_limit", "conditional_integration")
+OFF = "none"
+
+
+@dataclass(frozen=True)
+class ForceInputSpec:
+    """The conditioning of one controller.
+
+    Attributes:
+        range: Readings are clamped to ±range (m) [N]; None: off.
+        filter_hz: Cut-off of the first-order low-pass on the reading [Hz]; 0: off.
+        integral_limit: |∫e_f| ≤ integral_limit (m) [N s]; None: off.
+        conditional_integration: Hold ∫e_f while the torque saturates.
+    """
+
+    range: np.ndarray | None
+    filter_hz: float
+    integral_limit: np.ndarray | None
+    conditional_integration: bool
+
+
+def default_range(f_d_max: np.ndarray) -> np.ndarray:
+    """The default reading range 3 max|f_d| + 10 N (m) [N]."""
+    return 3.0 * np.abs(np.asarray(f_d_max, dtype=float)) + 10.0
+
+
+def default_integral_limit(Kf: np.ndarray, boundary_layer: float) -> np.ndarray:
+    """The default anti-windup limit Δ / K_f (m) [N s]: then |s_f,i| = K_f,i |∫e_f,i| ≤ Δ."""
+    return boundary_layer / np.asarray(Kf, dtype=float)
+
+
+def force_input_from_spec(spec: Mapping | None, m: int, f_d_max: np.ndarray, Kf: np.ndarray,
+                          boundary_layer: float,
+                          key: str = "controller.force_input") -> ForceInputSpec:
+    """Check ``[controller.force_input]`` and fill in the documented defaults.
+
+    ``range`` and ``integral_limit`` take a positive number, a list of m, or ``"none"``.
+
+    Raises:
+        ScenarioError: An unknown key or a value out of range (names ``key.name``).
+    """
+    spec = {} if spec is None else spec
+    if not isinstance(spec, Mapping):
+        raise ScenarioError(f"{key}: expected a table with keys {list(FORCE_INPUT_KEYS)}, "
+                            f"got {spec!r}")
+    for name in spec:
+        if name not in FORCE_INPUT_KEYS:
+            raise ScenarioError(f"{key}: unknown key {name!r}; valid keys are "
+                                f"{list(FORCE_INPUT_KEYS)}")
+
+    def limit(name, default):
+        value = spec.get(name)
+        if value is None:
+            return default
+        if value == OFF:
+            return None
+        if isinstance(value, str):
+            raise ScenarioError(f"{key}.{name}: expected a positive number, a list of {m} or "
+                                f"\"none\", got {value!r}")
+        scalar = not isinstance(value, list | tuple)
+        arr = vector([value] if scalar else value, f"{key}.{name}", None, positive=True,
+                     error=ScenarioError)
+        if arr.size == 1:
+            arr = np.full(m, arr[0])
+        if arr.size != m:
+            raise ScenarioError(f"{key}.{name}: expected 1 or m = {m} values, got {arr.size}")
+        return arr
+
+    conditional = spec.get("conditional_integration", True)
+    if not isinstance(conditional, bool):
+        raise ScenarioError(f"{key}.conditional_integration: expected true or false, got "
+                            f"{conditional!r}")
+    return ForceInputSpec(
+        range=limit("range", default_range(f_d_max)),
+        filter_hz=real(spec.get("filter_hz", 0.0), f"{key}.filter_hz", nonnegative=True,
+                       error=ScenarioError),
+        integral_limit=limit("integral_limit", default_integral_limit(Kf, boundary_layer)),
+        conditional_integration=conditional)
+
+
+class ConditionedController:
+    """A controller behind the input stage and the torque limits (same ``step`` signature).
+
+    Args:
+        controller: The :class:`~vsc_force.control.controller.VscController`.
+        spec: The conditioning.
+        torque_limits: ±limits of the torque (nv), or None.
+        sample_time: T_s [s] (for the reading filter).
+
+    Attributes:
+        clamped: Samples whose reading was clamped to the range.
+        saturated: Samples whose torque was clipped to the limits.
+        samples: Samples run.
+    """
+
+    def __init__(self, controller, spec: ForceInputSpec, torque_limits: np.ndarray | None,
+                 sample_time: float):
+        self.controller, self.spec, self.torque_limits = controller, spec, torque_limits
+        self._a = (math.exp(-2.0 * math.pi * spec.filter_hz * sample_time)
+                   if spec.filter_hz > 0.0 else 0.0)
+        self.reset()
+
+    def __getattr__(self, name):
+        # Everything else (log, gains, bounds, kind, coordinates, ...) is the controller's.
+        return getattr(self.__dict__["controller"], name)
+
+    def reset(self) -> None:
+        """Reset the controller, the filter and the counts."""
+        self.controller.reset()
+        self._y: np.ndarray | None = None
+        self.clamped = self.saturated = self.samples = 0
+        self.last_reading: np.ndarray | None = None
+
+    def condition(self, f: np.ndarray) -> np.ndarray:
+        """The reading the law sees: clamped, then filtered (updates the filter state)."""
+        f = np.asarray(f, dtype=float).reshape(-1)
+        if self.spec.range is not None:
+            g = np.clip(f, -self.spec.range, self.spec.range)
+            self.clamped += int(np.any(g != f))
+            f = g
+        if self._a:
+            self._y = f.copy() if self._y is None else self._a * self._y + (1 - self._a) * f
+            f = self._y.copy()
+        self.last_reading = f
+        return f
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """τ for the sample at t from the raw reading f (see the module docstring)."""
+        ctrl, spec = self.controller, self.spec
+        fc = self.condition(f)
+        guard = spec.integral_limit is not None or spec.conditional_integration
+        before = ctrl.integral if guard else None
+        tau = ctrl.step(t, q, v, fc)
+        self.samples += 1
+        saturated = False
+        if self.torque_limits is not None:
+            clipped = np.clip(tau, -self.torque_limits, self.torque_limits)
+            saturated = bool(np.any(clipped != tau))
+            tau = clipped
+        self.saturated += int(saturated)
+        if saturated and spec.conditional_integration:
+            ctrl.set_integral(before)
+        elif spec.integral_limit is not None:
+            integral = ctrl.integral
+            held = np.clip(integral, -spec.integral_limit, spec.integral_limit)
+            if np.any(held != integral):
+                ctrl.set_integral(held)
+        return tau
+
+    def summary(self) -> dict:
+        """The summary.json entries of the stage."""
+        n = max(self.samples, 1)
+        return {"force_input_clamped": int(self.clamped),
+                "force_input_clamped_fraction": self.clamped / n,
+                "torque_saturated_fraction": self.saturated / n}
