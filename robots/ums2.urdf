@@ -33,7 +33,7 @@
     <child link="carriage"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.0" upper="1.0" effort="1000.0" velocity="2.0"/>
+    <limit lower="-1.0" upper="1.0" effort="600.0" velocity="2.0"/>
   </joint>
 
   <link name="carriage">
@@ -54,7 +54,7 @@
     <child link="arm"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1.0" upper="1.0" effort="1000.0" velocity="2.0"/>
+    <limit lower="-1.0" upper="1.0" effort="300.0" velocity="2.0"/>
   </joint>
 
   <link name="arm">

@@ -5,7 +5,9 @@ A stage in front of :meth:`VscController.step`: the force reading is clamped to 
 conditioned reading); the torque is clipped to the actuators' limits; after the step ∫e_f
 is clamped to ±integral_limit (anti-windup) and, while the torque saturates, kept at its
 value before the step (conditional integration). Defaults: range = 3 max|f_d| + 10 N,
-integral_limit = Δ / K_f (so that K_f |∫e_f| ≤ Δ), no filter. See docs/theory.md.
+integral_limit = Δ / K_f (so that K_f |∫e_f| ≤ Δ), no filter; a desired force that keeps
+one sign (a push) also bounds the reading at 0 on the other side (a unilateral contact
+cannot pull). See docs/theory.md.
 """
 
 from __future__ import annotations
@@ -28,21 +30,26 @@ class ForceInputSpec:
     """The conditioning of one controller.
 
     Attributes:
-        range: Readings are clamped to ±range (m) [N]; None: off.
+        range: Readings are clamped to [low, high] (two arrays of m) [N]; None: off.
         filter_hz: Cut-off of the first-order low-pass on the reading [Hz]; 0: off.
         integral_limit: |∫e_f| ≤ integral_limit (m) [N s]; None: off.
         conditional_integration: Hold ∫e_f while the torque saturates.
     """
 
-    range: np.ndarray | None
+    range: tuple[np.ndarray, np.ndarray] | None
     filter_hz: float
     integral_limit: np.ndarray | None
     conditional_integration: bool
 
 
-def default_range(f_d_max: np.ndarray) -> np.ndarray:
-    """The default reading range 3 max|f_d| + 10 N (m) [N]."""
-    return 3.0 * np.abs(np.asarray(f_d_max, dtype=float)) + 10.0
+def default_range(f_d_min: np.ndarray, f_d_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The default reading interval (low, high) (m each) [N].
+
+    ±(3 max|f_d| + 10 N), and 0 on the side a desired force of one sign never reaches.
+    """
+    lo, hi = np.asarray(f_d_min, dtype=float), np.asarray(f_d_max, dtype=float)
+    r = 3.0 * np.maximum(np.abs(lo), np.abs(hi)) + 10.0
+    return np.where(lo >= 0.0, 0.0, -r), np.where(hi <= 0.0, 0.0, r)
 
 
 def default_integral_limit(Kf: np.ndarray, boundary_layer: float) -> np.ndarray:
@@ -50,12 +57,14 @@ def default_integral_limit(Kf: np.ndarray, boundary_layer: float) -> np.ndarray:
     return boundary_layer / np.asarray(Kf, dtype=float)
 
 
-def force_input_from_spec(spec: Mapping | None, m: int, f_d_max: np.ndarray, Kf: np.ndarray,
+def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
+                          f_d_max: np.ndarray, Kf: np.ndarray,
                           boundary_layer: float,
                           key: str = "controller.force_input") -> ForceInputSpec:
     """Check ``[controller.force_input]`` and fill in the documented defaults.
 
-    ``range`` and ``integral_limit`` take a positive number, a list of m, or ``"none"``.
+    ``range`` and ``integral_limit`` take a positive number, a list of m, or ``"none"``;
+    a given range r clamps to [-r, r].
 
     Raises:
         ScenarioError: An unknown key or a value out of range (names ``key.name``).
@@ -91,8 +100,13 @@ def force_input_from_spec(spec: Mapping | None, m: int, f_d_max: np.ndarray, Kf:
     if not isinstance(conditional, bool):
         raise ScenarioError(f"{key}.conditional_integration: expected true or false, got "
                             f"{conditional!r}")
+    given = limit("range", None)
+    if "range" not in spec:
+        rng = default_range(f_d_min, f_d_max)
+    else:
+        rng = None if given is None else (-given, given)
     return ForceInputSpec(
-        range=limit("range", default_range(f_d_max)),
+        range=rng,
         filter_hz=real(spec.get("filter_hz", 0.0), f"{key}.filter_hz", nonnegative=True,
                        error=ScenarioError),
         integral_limit=limit("integral_limit", default_integral_limit(Kf, boundary_layer)),
@@ -136,7 +150,7 @@ class ConditionedController:
         """The reading the law sees: clamped, then filtered (updates the filter state)."""
         f = np.asarray(f, dtype=float).reshape(-1)
         if self.spec.range is not None:
-            g = np.clip(f, -self.spec.range, self.spec.range)
+            g = np.clip(f, *self.spec.range)
             self.clamped += int(np.any(g != f))
             f = g
         if self._a:

@@ -92,9 +92,9 @@ def build_realism(experiment) -> Realism:
     limits = torque_limits_from_spec(plant_spec.get("torque_limits", "urdf"), experiment.robot)
     joints = JointLimits.build(plant_spec.get("joint_limits", "warn"), experiment.robot)
     times = np.linspace(0.0, sc.duration, 2001)
-    f_d_max = np.max(np.abs([experiment.force_trajectory(t)[0] for t in times]), axis=0)
+    f_d = np.array([experiment.force_trajectory(t)[0] for t in times])
     gains = experiment.controller.gains
-    conditioning = force_input_from_spec(ctrl_spec.get("force_input"), m, f_d_max, gains.Kf,
-                                         gains.boundary_layer)
+    conditioning = force_input_from_spec(ctrl_spec.get("force_input"), m, f_d.min(axis=0),
+                                         f_d.max(axis=0), gains.Kf, gains.boundary_layer)
     stage = ConditionedController(experiment.controller, conditioning, limits, sc.sample_time)
     return Realism(sensor=sensor, stage=stage, torque_limits=limits, joint_limits=joints)
