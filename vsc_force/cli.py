@@ -92,6 +92,7 @@ def print_check(report, name: str, out=None) -> None:
                 f"{c['c6']:.4g}, c5_max = {_fmt(c['c5_max'], ' N')}; {c['reason']}")
     rows.append(f"J_q: worst condition number {a['worst_condition']:.4g} at t = "
                 f"{a['worst_condition_time']:.3g} s")
+    rows += [f"note: {n}" for n in d.get("notes", [])]
     for w in d["warnings"]:
         rows.append(f"warning: {w}")
     print("\n".join(rows), file=out)

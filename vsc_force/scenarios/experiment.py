@@ -41,6 +41,7 @@ from ..control.certificates import (
     reaching_certificate,
 )
 from ..control.controller import Gains, VscController
+from ..control.sampling_checks import sampling_notes
 from ..exceptions import AssumptionViolated, ScenarioError, VscForceError
 from ..model.coordinates import (
     ConstraintCoordinates,
@@ -113,6 +114,7 @@ class CheckReport:
     report: BoundsReport
     warnings: list[str] = field(default_factory=list)
     coordinates: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # sampling and sensor (issue 11)
 
     def as_dict(self) -> dict:
         """JSON document with the keys of ``vsc-force check --json``."""
@@ -137,6 +139,7 @@ class CheckReport:
                 "time_samples": self.report.n_time_samples,
             },
             "warnings": list(self.warnings),
+            "notes": list(self.notes),
         }
 
 
@@ -239,6 +242,8 @@ class Experiment:
         limit = float(self.scenario.data["analysis"]["warn_condition"])
         if report.worst_condition > limit:
             notes.append(self._condition_warning(report, limit))
+        sampling_warnings, sampling_info = sampling_notes(self)
+        notes += sampling_warnings
         s0 = self.initial_switching()
         st = self.coordinates.evaluate(self.q0, self.v0, check=False)
         M_r0 = transformed_dynamics(st).M
@@ -251,7 +256,8 @@ class Experiment:
                                   bounds_computed=computed, bounds_used=used,
                                   gamma_ok=bool(gamma_ok), reaching=reaching, contact=contact,
                                   report=report, warnings=notes,
-                                  coordinates=self.coordinates_hat.labels())
+                                  coordinates=self.coordinates_hat.labels(),
+                                  notes=sampling_info)
         return self._check
 
     def _condition_warning(self, report: BoundsReport, limit: float) -> str:
