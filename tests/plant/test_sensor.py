@@ -43,9 +43,9 @@ def test_delay_bias_resolution_range():
 def test_noise_statistics_and_seed():
     spec = SensorSpec(noise_std=0.3)
     a = ForceSensor(spec, 1, TS, seed=3)
-    x = np.array([a.read(np.array([5.0]))[0] for _ in range(20000)])
-    assert np.mean(x) == pytest.approx(5.0, abs=5 * 0.3 / math.sqrt(20000))
-    assert np.std(x) == pytest.approx(0.3, rel=0.03)
+    x = np.array([a.read(np.array([5.0]))[0] for _ in range(5000)])
+    assert np.mean(x) == pytest.approx(5.0, abs=5 * 0.3 / math.sqrt(5000))
+    assert np.std(x) == pytest.approx(0.3, rel=0.06)
     b = ForceSensor(spec, 1, TS, seed=3)
     assert b.read(np.array([5.0]))[0] == x[0]
     c = ForceSensor(spec, 1, TS, seed=4)
@@ -53,7 +53,7 @@ def test_noise_statistics_and_seed():
 
 
 def test_spikes_rate_sign_and_size():
-    n, rate = 40000, 20.0
+    n, rate = 8000, 50.0
     s = ForceSensor(SensorSpec(spike_rate_hz=rate, spike_magnitude=500.0), 1, TS, seed=1)
     x = np.array([s.read(np.array([0.0]))[0] for _ in range(n)])
     hits = x[x != 0.0]

@@ -79,13 +79,13 @@ class CompliantPlant:
 
     @property
     def active(self) -> np.ndarray:
-        """Which surfaces are penetrated (m, bool; a copy)."""
-        return self._active.copy()
+        """Which surfaces are penetrated (m, bool; a copy; all before the first step)."""
+        return np.ones(self.m, dtype=bool) if self._active is None else self._active.copy()
 
     def reset(self, q: np.ndarray | None = None) -> None:
         """Clear the event list (the contact state follows the configuration)."""
         self.events: list[ContactEvent] = []
-        self._active = np.ones(self.m, dtype=bool)
+        self._active: np.ndarray | None = None
         if q is not None:
             self._active = self._contact(np.asarray(q, float), np.zeros(self.nv))[0] > 0.0
 
@@ -184,7 +184,8 @@ class CompliantPlant:
     def _record(self, t: float, q: np.ndarray) -> None:
         d = self._contact(q, np.zeros(self.nv))[0]
         now = d > 0.0
-        for i in np.flatnonzero(now != self._active):
+        before = now if self._active is None else self._active
+        for i in np.flatnonzero(now != before):
             self.events.append(ContactEvent(time=float(t), kind=TOUCH_DOWN if now[i]
                                             else LIFT_OFF, constraint=int(i)))
         self._active = now
