@@ -23,9 +23,9 @@ def ums2():
 
 def test_default_rules():
     lo, hi = default_range(np.array([20.0]), np.array([40.0]))
-    assert lo.tolist() == [0.0] and hi.tolist() == [130.0]          # 3 max|f_d| + 10 N
+    assert lo.tolist() == [0.0] and hi.tolist() == [90.0]          # 2 max|f_d| + 10 N
     lo, hi = default_range(np.array([-5.0]), np.array([40.0]))
-    assert lo.tolist() == [-130.0] and hi.tolist() == [130.0]
+    assert lo.tolist() == [-90.0] and hi.tolist() == [90.0]
     spec = force_input_from_spec({}, 1, [20.0], [40.0], np.array([0.1]), 0.1)
     assert spec.integral_limit.tolist() == pytest.approx([1.0])      # Δ / K_f
     off = force_input_from_spec({"range": "none", "integral_limit": "none"}, 1, [20.0],
@@ -66,7 +66,7 @@ def test_range_clamp_and_integral_limit_on_both_paths(ums2, jit):
     for k in range(200):                       # a reading stuck at 5 kN
         stage.step(k * 0.00125, q, v, np.array([5000.0]))
     assert stage.clamped == 200
-    assert stage.log.e_f[0] == pytest.approx(130.0 - stage.log.f_d[0])   # law saw 130 N
+    assert stage.log.e_f[0] == pytest.approx(90.0 - stage.log.f_d[0])   # law saw 90 N
     assert abs(stage.integral[0]) <= 1.0 + 1e-12                        # Δ / K_f = 1 N s
     assert abs(stage.integral[0]) == pytest.approx(1.0)
     raw = _stage(ums2, jit, range="none", integral_limit="none")

@@ -4,7 +4,7 @@ A stage in front of :meth:`VscController.step`: the force reading is clamped to 
 (counted), optionally low-passed, and handed to the law (so ε of Eq. 25 sees the
 conditioned reading); the torque is clipped to the actuators' limits; after the step ∫e_f
 is clamped to ±integral_limit (anti-windup) and, while the torque saturates, kept at its
-value before the step (conditional integration). Defaults: range = 3 max|f_d| + 10 N,
+value before the step (conditional integration). Defaults: range = 2 max|f_d| + 10 N,
 integral_limit = Δ / K_f (so that K_f |∫e_f| ≤ Δ), no filter; a desired force that keeps
 one sign (a push) also bounds the reading at 0 on the other side (a unilateral contact
 cannot pull). See docs/theory.md.
@@ -45,10 +45,10 @@ class ForceInputSpec:
 def default_range(f_d_min: np.ndarray, f_d_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The default reading interval (low, high) (m each) [N].
 
-    ±(3 max|f_d| + 10 N), and 0 on the side a desired force of one sign never reaches.
+    ±(2 max|f_d| + 10 N), and 0 on the side a desired force of one sign never reaches.
     """
     lo, hi = np.asarray(f_d_min, dtype=float), np.asarray(f_d_max, dtype=float)
-    r = 3.0 * np.maximum(np.abs(lo), np.abs(hi)) + 10.0
+    r = 2.0 * np.maximum(np.abs(lo), np.abs(hi)) + 10.0
     return np.where(lo >= 0.0, 0.0, -r), np.where(hi <= 0.0, 0.0, r)
 
 
