@@ -54,7 +54,7 @@ def _settle(plant, q, tau, steps=500, dt=1e-3):
 def test_static_penetration_is_force_over_stiffness_one_and_two_surfaces():
     k, N = 2e5, 30.0
     n = np.array([1.0, -0.3, 0.0]) / np.linalg.norm([1.0, -0.3, 0.0])
-    rigid, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])], k, 2000.0)
+    _, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])], k, 2000.0)
     q0 = np.array([0.0, 0.0])
     # The UMS-2's tool Jacobian is constant: p = [q2, q1, 0].
     J = np.array([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]])
@@ -96,7 +96,7 @@ def test_tends_to_the_rigid_plant_as_stiffness_grows():
 
 
 def test_dynamics_fields_and_never_pulls():
-    rigid, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])], 1e5, 1e4)
+    _, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])], 1e5, 1e4)
     q = np.array([0.0, 1e-4])                 # 0.1 mm in
     pulling = plant.dynamics(0.0, q, np.array([0.0, -1.0]), np.zeros(2), T=[1.0, 0, 0])
     assert pulling.F.tolist() == [0.0, 0.0, 0.0] and pulling.f.tolist() == [0.0]

@@ -82,7 +82,7 @@ def test_torque_and_joint_limits():
     assert torque_limits_from_spec("none", robot) is None
     assert torque_limits_from_spec([10.0, 20.0], robot).tolist() == [10.0, 20.0]
     for bad in ("effort", [10.0], [-1.0, 2.0]):
-        with pytest.raises(ScenarioError, match="plant.torque_limits"):
+        with pytest.raises(ScenarioError, match=r"plant\.torque_limits"):
             torque_limits_from_spec(bad, robot)
     warn = JointLimits.build("warn", robot)
     q, v = warn.apply(0.5, np.array([1.2, 0.0]), np.array([1.0, 0.0]))
@@ -91,7 +91,7 @@ def test_torque_and_joint_limits():
     stop = JointLimits.build("enforce", robot)
     q, v = stop.apply(0.5, np.array([1.2, -1.5]), np.array([1.0, -2.0]))
     assert q.tolist() == [1.0, -1.0] and v.tolist() == [0.0, 0.0]
-    with pytest.raises(ScenarioError, match="plant.joint_limits"):
+    with pytest.raises(ScenarioError, match=r"plant\.joint_limits"):
         JointLimits.build("stop", robot)
 
 

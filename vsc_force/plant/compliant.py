@@ -134,7 +134,7 @@ class CompliantPlant:
         q, v = self.rigid._check_state(q, v)
         tau = self.rigid._check_tau(tau)
         T = self.rigid._check_selection(T)
-        a, (d, ddot, lam, F, J, p, pdot, D, w, kappa, phi) = self._accel(t, q, v, tau)
+        a, (_, _, lam, F, _, _, pdot, D, _, kappa, phi) = self._accel(t, q, v, tau)
         pin.forwardKinematics(self._model, self._data, q, v, a)
         acc = pin.getFrameClassicalAcceleration(self._model, self._data, self.frame_id,
                                                 _LWA).linear
