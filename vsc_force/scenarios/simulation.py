@@ -5,7 +5,9 @@ held constant over [t_k, t_k+1) (zero-order hold) while the plant integrates wit
 ``substeps`` steps. The force reading is, at the first sample, the scenario's
 ``initial.force`` (default f_d(0)) and, at sample k > 0, the contact force at t_k under
 the torque held since t_k-1: f_k = T(x_k) F(q_k, v_k, τ_k-1) (the rigid contact force
-depends on the torque instantaneously).
+depends on the torque instantaneously). The scenario's sensor, input conditioning, torque
+and joint limits (:mod:`.realism`, docs/sensing.md) sit between the plant and the law;
+``f`` records the reading, ``f_true`` the true selected force.
 """
 
 from __future__ import annotations
