@@ -69,8 +69,8 @@ def test_panda_realistic_meets_the_limits():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: spikes of 500 N clamped to 130 N leave "
-                   "rms(f_true - f_d) at about 9 % of mean f_d (docs/sensing.md)")
+@pytest.mark.xfail(strict=True, reason="measured: rms(f_true - f_d) = 5.8 % of the mean f_d "
+                   "(limit 5 %), from the dips after the 500 N spikes (docs/sensing.md)")
 def test_ums2_realistic_meets_the_limits():
     r = _realistic("ums2_realistic", True)
     assert np.all(np.abs(r.tau) <= np.array([600.0, 300.0]))
