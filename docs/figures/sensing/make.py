@@ -1,43 +1,73 @@
-"""Figures and numbers of docs/sensing.md: python docs/figures/sensing/make.py NAME."""
-import sys, json, numpy as np
-import matplotlib; matplotlib.use("Agg"); import matplotlib.pyplot as plt
-from vsc_force.scenarios.schema import Scenario
-from vsc_force.scenarios.experiment import build_experiment
-from vsc_force.scenarios.simulation import simulate
-name = sys.argv[1]
-runs = {"vsc": [], "nominal": ["controller.kind=nominal"],
-        "vsc, no conditioning": ["controller.force_input={range = \"none\", integral_limit = \"none\", conditional_integration = false}"]}
-out = {}
-fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
-for label, over in runs.items():
-    try:
+"""Figures and numbers of docs/sensing.md: ``python docs/figures/sensing/make.py NAME``.
+
+Runs NAME with the VSC law, the nominal law and the VSC law without input conditioning,
+writes ``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table).
+"""
+
+import json
+import sys
+
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from vsc_force.scenarios.experiment import build_experiment  # noqa: E402
+from vsc_force.scenarios.schema import Scenario  # noqa: E402
+from vsc_force.scenarios.simulation import simulate  # noqa: E402
+
+OFF = ('controller.force_input={range = "none", integral_limit = "none", '
+       "conditional_integration = false}")
+RUNS = {"vsc": [], "nominal": ["controller.kind=nominal"], "vsc, no conditioning": [OFF]}
+
+
+def main(name: str) -> None:
+    out = {}
+    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    for label, over in RUNS.items():
         ex = build_experiment(Scenario.load(name, over))
         r = simulate(ex, analyse=False)
-    except Exception as err:
-        out[label] = {"error": f"{type(err).__name__}: {err}"}
-        print(label, out[label]); continue
-    t, ft, fd = r.t, r.f_true[:, 0], r.f_d[:, 0]
-    mask = t >= 0.1
-    if "ums2" in name:
-        mask &= ~((t >= 1.9) & (t <= 2.1))
-    ep = np.max(np.abs(r.e_p), axis=1)
-    lim = ex.realism.torque_limits
-    out[label] = {"min_f_true_after_0.1": float(ft[t >= 0.1].min()),
-                  "max_abs_e_p_after_0.1_mm": 1e3 * float(ep[t >= 0.1].max()),
-                  "rms_ftrue_minus_fd_pct": 100 * float(np.sqrt(np.mean((ft[mask] - fd[mask])**2)) / np.mean(np.abs(fd[mask]))),
-                  "max_tau_over_limit": float(np.max(np.abs(r.tau) / lim)),
-                  "max_penetration_mm": 1e3 * float(r.penetration.max()),
-                  "spikes": r.summary()["sensor_spikes"], "clamped": r.summary()["force_input_clamped"]}
-    print(label, out[label], flush=True)
-    if label == "vsc":
-        ax[0].plot(t, r.f[:, 0], lw=0.5, label="f (read)"); ax[0].plot(t, ft, lw=0.8, label="f_true")
-        ax[0].plot(t, fd, "k--", lw=0.8, label="f_d"); ax[0].set_ylim(0, 2.5 * fd.max()); ax[0].set_ylabel("force [N]"); ax[0].legend(loc="upper right")
-        ax[1].plot(t, 1e6 * r.penetration[:, 0]); ax[1].set_ylabel("penetration [um]")
-        for j in range(r.tau.shape[1]):
-            ax[2].plot(t, r.tau[:, j] / lim[j], lw=0.6)
-        ax[2].axhline(1, color="r"); ax[2].axhline(-1, color="r"); ax[2].set_ylabel("tau / limit")
-    ax[3].plot(t, 1e3 * ep, lw=0.7, label=label)
-ax[3].set_ylabel("max |e_p| [mm]"); ax[3].set_yscale("log"); ax[3].legend(); ax[3].set_xlabel("t [s]")
-fig.suptitle(name); fig.tight_layout()
-fig.savefig(f"docs/figures/sensing/{name}.png", dpi=90)
-json.dump(out, open(f"docs/figures/sensing/{name}.json", "w"), indent=1)
+        t, ft, fd = r.t, r.f_true[:, 0], r.f_d[:, 0]
+        mask = t >= 0.1
+        if "ums2" in name:
+            mask &= ~((t >= 1.9) & (t <= 2.1))
+        ep = np.max(np.abs(r.e_p), axis=1)
+        lim = ex.realism.torque_limits
+        rms = np.sqrt(np.mean((ft[mask] - fd[mask]) ** 2)) / np.mean(np.abs(fd[mask]))
+        out[label] = {"min_f_true_after_0.1": float(ft[t >= 0.1].min()),
+                      "max_abs_e_p_after_0.1_mm": 1e3 * float(ep[t >= 0.1].max()),
+                      "rms_ftrue_minus_fd_pct": 100 * float(rms),
+                      "max_tau_over_limit": float(np.max(np.abs(r.tau) / lim)),
+                      "max_penetration_mm": 1e3 * float(r.penetration.max()),
+                      "spikes": r.summary()["sensor_spikes"],
+                      "clamped": r.summary()["force_input_clamped"]}
+        print(label, out[label], flush=True)
+        if label == "vsc":
+            ax[0].plot(t, r.f[:, 0], lw=0.5, label="f (read)")
+            ax[0].plot(t, ft, lw=0.8, label="f_true")
+            ax[0].plot(t, fd, "k--", lw=0.8, label="f_d")
+            ax[0].set_ylim(0, 2.5 * fd.max())
+            ax[0].set_ylabel("force [N]")
+            ax[0].legend(loc="upper right")
+            ax[1].plot(t, 1e6 * r.penetration[:, 0])
+            ax[1].set_ylabel("penetration [um]")
+            for j in range(r.tau.shape[1]):
+                ax[2].plot(t, r.tau[:, j] / lim[j], lw=0.6)
+            ax[2].axhline(1, color="r")
+            ax[2].axhline(-1, color="r")
+            ax[2].set_ylabel("tau / limit")
+        ax[3].plot(t, 1e3 * ep, lw=0.7, label=label)
+    ax[3].set_ylabel("max |e_p| [mm]")
+    ax[3].set_yscale("log")
+    ax[3].legend()
+    ax[3].set_xlabel("t [s]")
+    fig.suptitle(name)
+    fig.tight_layout()
+    fig.savefig(f"docs/figures/sensing/{name}.png", dpi=90)
+    with open(f"docs/figures/sensing/{name}.json", "w") as fh:
+        json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
