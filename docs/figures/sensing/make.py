@@ -11,11 +11,11 @@ import matplotlib
 import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from vsc_force.scenarios.experiment import build_experiment  # noqa: E402
-from vsc_force.scenarios.schema import Scenario  # noqa: E402
-from vsc_force.scenarios.simulation import simulate  # noqa: E402
+from vsc_force.scenarios.experiment import build_experiment
+from vsc_force.scenarios.schema import Scenario
+from vsc_force.scenarios.simulation import simulate
 
 OFF = ('controller.force_input={range = "none", integral_limit = "none", '
        "conditional_integration = false}")
@@ -23,6 +23,7 @@ RUNS = {"vsc": [], "nominal": ["controller.kind=nominal"], "vsc, no conditioning
 
 
 def main(name: str) -> None:
+    """Run the three laws on scenario NAME; write the figure and the numbers."""
     out = {}
     fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     for label, over in RUNS.items():
