@@ -108,6 +108,7 @@ def print_check(report, name: str, out=None) -> None:
         rows.append(f"start: q0 = {np.round(st['q'], 4).tolist()}, contact point "
                     f"{np.round(st['point'], 4).tolist()} m, Psi(q0) = "
                     f"{np.round(st['psi'], 4).tolist()}")
+    rows += [f"note: {n}" for n in d.get("notes", [])]
     for w in d["warnings"]:
         rows.append(f"warning: {w}")
     for f in d.get("failures", []):
@@ -190,6 +191,8 @@ def _cmd_run(args) -> int:
     result = simulate(experiment, progress=progress)
     result.save(out)
     print_summary(result.summary())
+    for warning in result.info.get("run_warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
     return 0
 

@@ -36,6 +36,7 @@ from ..control.certificates import (
     reaching_certificate,
 )
 from ..control.controller import Gains, VscController
+from ..control.sampling_checks import sampling_notes
 from ..exceptions import AssumptionViolated, ScenarioError, VscForceError
 from ..model.coordinates import ConstraintCoordinates
 from ..model.disturbances import disturbance_from_spec
@@ -43,6 +44,7 @@ from ..model.forces import ForceSelection
 from ..model.robot import Robot
 from ..model.trajectories import Trajectory, trajectory_from_spec
 from ..model.transformed import transformed_dynamics
+from ..plant.compliant import contact_plant
 from ..plant.front import Plant
 from ..validation import shown
 from .builders import (
@@ -62,6 +64,7 @@ from .builders import (
     urdf_record,
     vector_of,
 )
+from .realism import Realism, build_realism
 from .schema import Scenario
 from .uncertainty import world_samples
 
@@ -100,6 +103,7 @@ class CheckReport:
     coordinates: list[str] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
     start: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # sampling and sensor (issue 11)
 
     def as_dict(self) -> dict:
         """JSON document with the keys of ``vsc-force check --json``."""
@@ -126,6 +130,7 @@ class CheckReport:
             "warnings": list(self.warnings),
             "failures": list(self.failures),
             "start": {k: np.asarray(v).tolist() for k, v in self.start.items()},
+            "notes": list(self.notes),
         }
 
 
@@ -171,6 +176,7 @@ class Experiment:
     worlds: list[WorldSample]
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
+    realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -244,6 +250,8 @@ class Experiment:
         limit = float(self.scenario.data["analysis"]["warn_condition"])
         if report.worst_condition > limit:
             notes.append(self._condition_warning(report, limit))
+        sampling_warnings, sampling_info = sampling_notes(self)
+        notes += sampling_warnings
         s0 = self.initial_switching()
         st = self.coordinates.evaluate(self.q0, self.v0, check=False)
         M_r0 = transformed_dynamics(st).M
@@ -257,7 +265,8 @@ class Experiment:
                                   gamma_ok=bool(gamma_ok), reaching=reaching, contact=contact,
                                   report=report, warnings=notes,
                                   coordinates=self.coordinates_hat.labels(),
-                                  failures=failures, start=self.start())
+                                  failures=failures, start=self.start(),
+                                  notes=sampling_info)
         return self._check
 
     def start(self) -> dict:
@@ -372,6 +381,7 @@ def build_experiment(scenario: Scenario) -> Experiment:
         plant = Plant(robot, frame, true_surfaces, friction=float(plant_spec["friction"]),
                       disturbance=disturbance, unilateral=bool(plant_spec["unilateral"]),
                       **plant_options)
+        plant = contact_plant(plant_spec.get("contact"), plant)
     selection = force_selection(data["controller"]["force"], m)
     check_force_directions(selection, hat_surfaces.jacobian(p_guess))
 
@@ -432,4 +442,5 @@ def build_experiment(scenario: Scenario) -> Experiment:
     with key_context("controller"):
         experiment.controller = VscController(coords_hat, selection, gains, used, position,
                                               force, kind=ctrl["kind"])
+    experiment.realism = build_realism(experiment)
     return experiment

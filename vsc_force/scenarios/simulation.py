@@ -5,7 +5,9 @@ held constant over [t_k, t_k+1) (zero-order hold) while the plant integrates wit
 ``substeps`` steps. The force reading is, at the first sample, the scenario's
 ``initial.force`` (default f_d(0)) and, at sample k > 0, the contact force at t_k under
 the torque held since t_k-1: f_k = T(x_k) F(q_k, v_k, τ_k-1) (the rigid contact force
-depends on the torque instantaneously).
+depends on the torque instantaneously). The scenario's sensor, input conditioning, torque
+and joint limits (:mod:`.realism`, docs/sensing.md) sit between the plant and the law;
+``f`` records the reading, ``f_true`` the true selected force.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 from ..exceptions import SimulationDiverged, VscForceError
 from .builders import robot_model_path
 from .experiment import Experiment
+from .realism import build_realism
 from .results import SimulationResult
 
 
@@ -126,9 +129,11 @@ def simulate(experiment: Experiment, duration: float | None = None,
         "phi": np.empty((n, m)), "lam": np.empty((n, m)), "p": np.empty((n, 3)),
         "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)), "eps": np.empty(n),
         "f_d_world": np.empty((n, 3)), "active": np.empty((n, m), dtype=bool),
+        "f_true": np.empty((n, m)), "penetration": np.empty((n, m)),
     }
+    realism = experiment.realism or build_realism(experiment)  # sensor, limits (issue 11)
     plant.reset()
-    ctrl.reset()
+    realism.reset()  # resets the controller too
     q, v = experiment.q0.copy(), experiment.v0.copy()
     tau_prev = None
     p0 = robot.frame_position(q, frame_id)
@@ -143,8 +148,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
             f = np.asarray(experiment.f0, dtype=float)
         else:
             dyn = plant.dynamics(t, q, v, tau_prev)
-            f = T @ dyn.F
-        tau = ctrl.step(t, q, v, f)
+            f = realism.read(dyn.F, T, experiment.f0)
+        tau = realism.stage.step(t, q, v, f)
         if not np.all(np.isfinite(tau)):
             raise SimulationDiverged(
                 f"the controller returned a non-finite torque at t = {t:.6g} s; J^_q may be "
@@ -161,6 +166,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
         rec["phi"][k], rec["lam"][k] = dyn.phi, dyn.lam
         rec["active"][k] = dyn.active
         rec["p"][k], rec["F"][k] = p, dyn.F
+        rec["f_true"][k], rec["penetration"][k] = T @ dyn.F, realism.penetration(plant, q)
         rec["phi_hat"][k], rec["eps"][k] = log.phi_hat, log.eps
         # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
         Dt = D_hat.T
@@ -169,7 +175,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
             progress(t, duration)
         if k == n - 1:
             break
-        q, v = plant.advance(t, q, v, tau, Ts, substeps)
+        q, v = realism.advance(plant, t, q, v, tau, Ts, substeps)
         tau_prev = tau
     wall = time.perf_counter() - wall
     if progress is not None:
@@ -190,6 +196,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
     info["urdf"] = experiment.urdf
     scenario = copy.deepcopy(sc.data)  # as run: a URDF path resolved (builders.robot_model_path)
     scenario["robot"]["model"] = robot_model_path(scenario["robot"]["model"], sc.base_dir)
+    info.update(realism.summary())
+    info["run_warnings"] = realism.warnings()
     return SimulationResult(arrays=rec, events=[_event_dict(e) for e in plant.events],
                             scenario=scenario, info=info,
                             boundary_layer=ctrl.gains.boundary_layer)
