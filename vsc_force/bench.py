@@ -46,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import InvalidInput, ScenarioError
+from .model.robot import LWA as _LWA
 
 ARM_SCENARIOS = {"ums2": "ums2_paper", "ur5": "ur5_sphere", "panda": "panda_tilted_plane",
                  "kinova": "kinova_plane"}
@@ -56,7 +57,6 @@ CHAIN_SIZES = (2, 4, 8, 16, 32)
 
 DEFAULT_ROBOTS = (*ARM_SCENARIOS, *(f"chain{n}" for n in CHAIN_SIZES))
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 # ---------------------------------------------------------------------- generated chains
 CHAIN_REACH = 0.9      # [m] total length of the links

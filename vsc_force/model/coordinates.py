@@ -27,10 +27,10 @@ import pinocchio as pin
 from ..exceptions import InvalidCoordinates, InvalidInput, SingularJacobian
 from ..kernels import layout
 from ..validation import check_kind_table
+from .robot import LWA as _LWA
 from .robot import Robot, RobotTerms
 from .surfaces import SurfaceStack
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _RPY_AXES = {"roll": 0, "pitch": 1, "yaw": 2}
 
 

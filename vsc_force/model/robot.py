@@ -28,7 +28,9 @@ import pinocchio as pin
 
 from ..exceptions import InvalidInput, UnknownFrame, UnknownJoint, UnknownLink, UnknownRobot
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+"""The frame convention of every Jacobian in the package (world axes at the frame)."""
+_LWA = LWA
 
 
 def robots_dir() -> Path:

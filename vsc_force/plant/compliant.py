@@ -21,14 +21,15 @@ import pinocchio as pin
 
 from ..exceptions import ScenarioError, SimulationDiverged
 from ..model.coordinates import ConstraintCoordinates
-from ..validation import real
+from ..model.robot import LWA as _LWA
+from ..validation import integer, real, vector
 from .contact_geometry import ContactGeometry, tangential_velocity
 from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from .front import ContactDynamics, Plant
 
 CONTACT_KINDS = ("rigid", "compliant")
 CONTACT_KEYS = {"rigid": (), "compliant": ("stiffness", "damping")}
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
 
 
 class CompliantPlant:
@@ -48,7 +49,9 @@ class CompliantPlant:
         self.rigid = rigid
         self.robot, self.frame, self.frame_id = rigid.robot, rigid.frame, rigid.frame_id
         self.surfaces, self.friction = rigid.surfaces, rigid.friction
-        self.disturbance, self._dist = rigid.disturbance, rigid._dist
+        self.disturbance = rigid.disturbance
+        self._dist = (None if rigid.disturbance is None or rigid.disturbance.is_zero
+                      else rigid.disturbance)
         self.sliding_regularization = rigid.sliding_regularization
         self.stiffness = real(stiffness, "plant.contact.stiffness", positive=True,
                               error=ScenarioError)
@@ -131,9 +134,8 @@ class CompliantPlant:
             The rigid plant's fields; ``residual`` is zero and ``active`` marks the
             surfaces that push.
         """
-        q, v = self.rigid._check_state(q, v)
-        tau = self.rigid._check_tau(tau)
-        T = self.rigid._check_selection(T)
+        q, v, tau = self._inputs(q, v, tau)
+        T = self.rigid.selection_matrix(T)
         a, (_, _, lam, F, _, _, pdot, D, _, kappa, phi) = self._accel(t, q, v, tau)
         pin.forwardKinematics(self._model, self._data, q, v, a)
         acc = pin.getFrameClassicalAcceleration(self._model, self._data, self.frame_id,
@@ -146,6 +148,11 @@ class CompliantPlant:
                                      f"{t}", t, (t, q.copy(), v.copy()))
         return out
 
+    def _inputs(self, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        nq, nv = self.rigid.nq, self.rigid.nv
+        return (vector(q, f"q (nq = {nq})", nq), vector(v, f"v (nv = {nv})", nv),
+                vector(tau, f"tau (nv = {nv})", nv))
+
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
                 substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """RK4 over [t, t + dt] in ``substeps`` steps with τ held (events at substep ends).
@@ -153,9 +160,9 @@ class CompliantPlant:
         Raises:
             SimulationDiverged: The state became non-finite (carries the last finite one).
         """
-        q, v = self.rigid._check_state(q, v)
-        tau = self.rigid._check_tau(tau)
-        dt, substeps = Plant._check_step(dt, substeps)
+        q, v, tau = self._inputs(q, v, tau)
+        dt = real(dt, "dt", positive=True)
+        substeps = integer(substeps, "substeps", minimum=1)
         h = dt / substeps
         model = self._model
         for j in range(substeps):

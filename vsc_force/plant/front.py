@@ -234,7 +234,8 @@ class Plant:
         return (vector(q, f"q (nq = {self.nq})", self.nq),
                 vector(v, f"v (nv = {self.nv})", self.nv))
 
-    def _selection(self, T) -> np.ndarray | None:
+    def selection_matrix(self, T) -> np.ndarray | None:
+        """T checked as an m x 3 force selection (Eq. 4), or None."""
         if T is None:
             return None
         try:
@@ -275,7 +276,7 @@ class Plant:
         t = real(t, "t [s]")
         q, v = self._state(q, v)
         tau = vector(tau, f"tau (nv = {self.nv})", self.nv)
-        T = self._selection(T)
+        T = self.selection_matrix(T)
         if active is None:
             mask, resolve = self._contacts.mask, self.unilateral
         else:
