@@ -527,6 +527,21 @@ def _world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate]
     return worlds
 
 
+ENGINES = ("rigid", "mujoco")
+
+
+def _engine_plant(spec, robot, frame, surfaces, disturbance, scenario, q0):
+    """The plant of ``plant.engine`` other than the rigid one (built after q0 is known)."""
+    if spec["engine"] not in ENGINES:
+        raise ScenarioError(f"plant.engine must be one of {list(ENGINES)}, got "
+                            f"{spec['engine']!r}")
+    from ..plant.mujoco_plant import build_mujoco_plant
+
+    with _context("plant"):
+        return build_mujoco_plant(spec, robot, frame, surfaces, disturbance,
+                                  scenario.sample_time, scenario.substeps, q0)
+
+
 def build_experiment(scenario: Scenario) -> Experiment:
     """Build all the objects of a scenario.
 
@@ -601,6 +616,8 @@ def build_experiment(scenario: Scenario) -> Experiment:
         st0 = coords.evaluate(q0, np.zeros(nv))
         v0 = np.linalg.solve(st0.Jq, np.concatenate([np.zeros(m), dr_pd0 + de_p0]))
         coords_hat.evaluate(q0, v0)
+    if plant_spec["engine"] != "rigid":
+        plant = _engine_plant(plant_spec, robot, frame, true_surfaces, disturbance, scenario, q0)
     f0 = (_vector(init["force"], "initial.force", m) if "force" in init
           else np.asarray(force(0.0)[0], dtype=float))
 

@@ -89,6 +89,9 @@ SCHEMA: dict[str, Any] = {
         "baumgarte_frequency": NUMBER,
         "sliding_regularization": NUMBER,
         "max_residual": NUMBER,
+        "engine": STRING,
+        "mujoco": {"timestep": NUMBER, "solref": NUMBERS, "solimp": NUMBERS, "cone": STRING,
+                   "impratio": NUMBER, "friction": STRING, "tool_radius": NUMBER},
         **_MODEL_KEYS,
     },
     "controller": {
@@ -136,7 +139,7 @@ DEFAULTS: dict[str, Any] = {
     "substeps": 4,
     "robot": {"contact_frame": "tool", "locked_joints": [], "locked_values": {}},
     "plant": {
-        "friction": 0.0, "disturbance": {"kind": "none"}, "unilateral": True,
+        "friction": 0.0, "disturbance": {"kind": "none"}, "unilateral": True, "engine": "rigid",
         "link_masses": {}, "link_mass_scale": {}, "payload": 0.0, "payload_frame": "",
     },
     "controller": {

@@ -68,7 +68,9 @@ def simulate(experiment: Experiment, duration: float | None = None,
         "phi": np.empty((n, m)), "lam": np.empty((n, m)), "p": np.empty((n, 3)),
         "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)), "eps": np.empty(n),
         "f_d_world": np.empty((n, 3)), "active": np.empty((n, m), dtype=bool),
+        "penetration": np.zeros((n, m)),
     }
+    depth = getattr(plant, "penetration", None)  # [m] engines with soft contact have one
     plant.reset()
     ctrl.reset()
     q, v = experiment.q0.copy(), experiment.v0.copy()
@@ -101,6 +103,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
         rec["phi"][k], rec["lam"][k] = dyn.phi, dyn.lam
         rec["active"][k] = dyn.active
         rec["p"][k], rec["F"][k] = p, dyn.F
+        if depth is not None:
+            rec["penetration"][k] = depth(q)
         rec["phi_hat"][k], rec["eps"][k] = log.phi_hat, log.eps
         # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
         Dt = D_hat.T

@@ -1,0 +1,391 @@
+"""The true world simulated by MuJoCo: a second plant engine beside the rigid one.
+
+:class:`MujocoPlant` has the public methods of :class:`~vsc_force.plant.front.Plant` that
+the simulation loop and the experiment use (``advance``, ``dynamics``, ``project``,
+``consistent_velocity``, ``reset``, ``events``, ``m``, ``nq``, ``nv``, ``path``). The torque
+τ is held over each control sample while MuJoCo takes steps of ``timestep``; the joint
+disturbance enters as ``qfrc_applied = τ - f̄(t)``. With ``friction = "explicit"`` the
+MuJoCo contact is frictionless and the scenario's Coulomb law is applied at the contact
+point as the joint force -Jᵀ F_t with F_t = μ Σ f_n t̂ from the previous step's normal
+forces (``forces.interaction_matrix``'s law); with ``"contact"`` MuJoCo's own friction
+acts. The force F is the force of the robot on the environment in the world frame
+(``mj_contactForce`` rotated out of the contact frame). See ``docs/mujoco.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InvalidInput, SimulationDiverged
+from ..model.coordinates import ConstraintCoordinates
+from ..model.disturbances import Disturbance
+from ..model.forces import DEFAULT_SLIDING_REGULARIZATION
+from ..model.robot import Robot
+from ..model.surfaces import Surface, SurfaceStack
+from ..validation import real, vector
+from .contact_geometry import ContactGeometry, tangential_velocity
+from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
+from .front import ContactDynamics, Plant
+from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
+
+PRESENCE_BAND = 1e-5
+"""[m] A contact is *present* while the contact sphere is within this distance of its
+surface (MuJoCo ``margin = gap``: listed, but pushing only when penetrating)."""
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+ForceListener = Callable[[float, np.ndarray], None]
+"""Called after every MuJoCo step as listener(t, F) with the world force F (3) [N] of the
+robot on the environment at the step's start time t [s]: the hook through which a sensor
+model (filter, noise) sees the force inside the control sample."""
+
+
+class MujocoPlant:
+    """The true constrained robot of Eq. (1), simulated by MuJoCo.
+
+    Args:
+        robot: The true robot (masses and payload of the true world).
+        frame: Contact frame name.
+        surfaces: The true surfaces (m ≤ 3).
+        friction: Coulomb coefficient μ ≥ 0.
+        disturbance: Joint-space disturbance f̄(t), or None.
+        options: The ``[plant.mujoco]`` options.
+        timestep: MuJoCo step h [s] when ``options.timestep`` is None.
+        sliding_regularization: v_reg > 0 [m/s] of the explicit friction law (as the rigid
+            plant's).
+        max_penetration: A penetration beyond this stops :meth:`advance` [m].
+        check_at: A configuration (nq) at which (and near which) the MuJoCo model is
+            checked against Pinocchio's (:func:`~.mujoco_model.check_model`); None skips.
+
+    Raises:
+        MujocoUnavailable: MuJoCo is not installed.
+        MujocoModelError: The world cannot be built, or the model check failed.
+        InvalidInput: A parameter is out of range.
+    """
+
+    path = "mujoco"
+
+    def __init__(self, robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surface],
+                 friction: float = 0.0, disturbance: Disturbance | None = None, *,
+                 options: MujocoOptions | None = None, timestep: float = 0.0003125,
+                 sliding_regularization: float = DEFAULT_SLIDING_REGULARIZATION,
+                 max_penetration: float = 0.005, check_at: np.ndarray | None = None):
+        self._mj = mujoco = import_mujoco()
+        # The rigid plant validates the common arguments and owns the geometric
+        # projections (one copy of them): project() and consistent_velocity() delegate.
+        self._rigid = Plant(robot, frame, surfaces, friction, disturbance, jit=False,
+                            sliding_regularization=sliding_regularization)
+        self.robot, self.frame, self.frame_id = robot, frame, self._rigid.frame_id
+        self.surfaces, self.friction = self._rigid.surfaces, self._rigid.friction
+        self.disturbance = disturbance
+        self._dist = None if disturbance is None or disturbance.is_zero else disturbance
+        self.sliding_regularization = self._rigid.sliding_regularization
+        self.options = options or MujocoOptions()
+        self.timestep = real(self.options.timestep or timestep, "plant.mujoco.timestep [s]",
+                             positive=True)
+        self.max_penetration = real(max_penetration, "max_penetration [m]", positive=True)
+        self.explicit = self.options.friction == "explicit"
+        self.world = build_world(robot, frame, self.surfaces, self.friction, self.options,
+                                 self.timestep)
+        self.model_check_error = None
+        if check_at is not None:
+            self.model_check_error = check_model(self.world, robot, frame, check_at)
+        m = self.world.model
+        m.geom_margin[:] = PRESENCE_BAND
+        m.geom_gap[:] = PRESENCE_BAND
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self._data = mujoco.MjData(m)
+        self._geometry = ContactGeometry(self.surfaces)
+        self._geom_index = {g: i for i, g in enumerate(self.world.surface_geoms)}
+        self._pin_data = robot.model.createData()
+        self._jac = np.zeros((3, robot.nv))
+        self._f6 = np.zeros(6)
+        self.force_listener: ForceListener | None = None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def m(self) -> int:
+        """Number of constraints."""
+        return self.surfaces.m
+
+    @property
+    def nv(self) -> int:
+        """Number of joint velocities."""
+        return self.robot.nv
+
+    @property
+    def nq(self) -> int:
+        """Number of configuration coordinates."""
+        return self.robot.nq
+
+    @property
+    def active(self) -> np.ndarray:
+        """Which contacts were present after the last step (m, bool; a copy)."""
+        return self._present.copy()
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """Clear MuJoCo's data (warm start), the friction memory and the event list.
+
+        Args:
+            q: Optional initial configuration (nq): the contacts present there start
+                present; without it every contact starts present (as the rigid plant).
+        """
+        self._mj.mj_resetData(self.world.model, self._data)
+        self._normal = np.zeros(self.m)
+        self._present = np.ones(self.m, dtype=bool)
+        self.events: list[ContactEvent] = []
+        if q is not None:
+            q = vector(q, "q", self.nq)
+            self._set_state(0.0, q, np.zeros(self.nv))
+            self._mj.mj_fwdPosition(self.world.model, self._data)
+            self._present = self._contacts()[0]
+
+    # ------------------------------------------------------------------ one step
+    def _set_state(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        d = self._data
+        d.time = t
+        d.qpos[:] = self.world.qpos(q)
+        d.qvel[:] = v
+
+    def _contacts(self):
+        """(present (m), contact ids per surface, unit normals into the material (m x 3))."""
+        d = self._data
+        present = np.zeros(self.m, dtype=bool)
+        ids: list[list[int]] = [[] for _ in range(self.m)]
+        normals = np.zeros((self.m, 3))
+        index, tool = self._geom_index, self.world.tool_geom
+        for c in range(d.ncon):
+            g1, g2 = d.contact.geom[c]
+            other = g1 if g2 == tool else g2 if g1 == tool else -1
+            i = index.get(int(other), -1)
+            if i < 0:
+                continue
+            present[i] = True
+            ids[i].append(c)
+            # The frame's first row points from geom1 to geom2; into the surface is from
+            # the tool to the surface geom.
+            normal = d.contact.frame[c, :3]
+            normals[i] = normal if g2 == other else -normal
+        return present, ids, normals
+
+    def _forces(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """(normal force per surface (m) [N], world force of the robot on them (3) [N])."""
+        mj, m, d, f6 = self._mj, self.world.model, self._data, self._f6
+        normal = np.zeros(self.m)
+        F = np.zeros(3)
+        tool = self.world.tool_geom
+        for i, contacts in enumerate(ids):
+            for c in contacts:
+                if d.contact.efc_address[c] < 0:  # inside the presence band, not pushing
+                    continue
+                mj.mj_contactForce(m, d, c, f6)
+                # f6[:3] in the contact frame is the force on geom2 (pushing it along the
+                # frame's normal); the surface is geom2 unless the tool is.
+                world = d.contact.frame[c].reshape(3, 3).T @ f6[:3]
+                if d.contact.geom[c][1] == tool:
+                    world = -world
+                normal[i] += f6[0]
+                F += world
+        return normal, F
+
+    def _friction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
+        """(J (3 x nv), explicit Coulomb force on the environment F_t (3) [N]).
+
+        F_t = μ (Σ_i f_n,i) t̂ with the previous step's normal forces f_n,i of the present
+        contacts and t̂ = v_t / max(‖v_t‖, v_reg), v_t the part of ṗ = J v tangent to
+        them (the rigid plant's law, ``forces.interaction_matrix``).
+        """
+        J = self._jac
+        self._mj.mj_jacSite(self.world.model, self._data, J, None, self.world.site)
+        if not (self.explicit and self.friction) or not np.any(present):
+            return J, np.zeros(3)
+        pushing = present & (self._normal > 0.0)
+        if not np.any(pushing):
+            return J, np.zeros(3)
+        vt = tangential_velocity(normals[pushing], J @ self._data.qvel)
+        that = vt / max(math.sqrt(float(vt @ vt)), self.sliding_regularization)
+        return J, self.friction * float(np.sum(self._normal[pushing])) * that
+
+    def _applied(self, t: float, tau: np.ndarray, J, F_t) -> None:
+        """qfrc_applied = τ - f̄(t) - Jᵀ F_t (Eq. 1 with the friction of the robot's side)."""
+        out = tau if self._dist is None else tau - self._dist(t)
+        self._data.qfrc_applied[:] = out - J.T @ F_t
+
+    def _step(self, tau: np.ndarray) -> None:
+        """One MuJoCo step with the torque held; updates the friction memory and events."""
+        mj, m, d = self._mj, self.world.model, self._data
+        t = float(d.time)
+        mj.mj_step1(m, d)
+        present, ids, normals = self._contacts()
+        J, F_t = self._friction(present, normals)
+        self._applied(t, tau, J, F_t)
+        mj.mj_step2(m, d)
+        normal, F = self._forces(ids)
+        self._normal = normal
+        if self.explicit:
+            F = F + F_t
+        if self.force_listener is not None:
+            self.force_listener(t, F)
+        if np.any(present != self._present):
+            speeds = normals @ (J @ d.qvel)
+            for i in np.flatnonzero(present != self._present):
+                kind = TOUCH_DOWN if present[i] else LIFT_OFF
+                self.events.append(ContactEvent(
+                    time=t, kind=kind, constraint=int(i),
+                    normal_speed=float(speeds[i]) if present[i] else 0.0))
+            self._present = present
+
+    # ------------------------------------------------------------------ public
+    def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
+                substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate over [t, t + dt] with τ held constant (zero-order hold).
+
+        MuJoCo takes n = round(dt / timestep) steps of dt / n (``substeps`` is the rigid
+        plant's and is not used). Contact presence changes are recorded in :attr:`events`.
+
+        Returns:
+            (q, v) at t + dt, new arrays.
+
+        Raises:
+            InvalidInput: A shape is wrong, a value is not finite or dt ≤ 0.
+            SimulationDiverged: The state became non-finite or the contact sphere went
+                deeper than ``max_penetration`` into a surface; carries the last state.
+        """
+        t = real(t, "t [s]")
+        dt = real(dt, "dt [s]", positive=True)
+        q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
+        tau = vector(tau, "tau", self.nv)
+        n = max(1, int(round(dt / self.timestep)))
+        self.world.model.opt.timestep = dt / n
+        self._set_state(t, q, v)
+        d = self._data
+        for _ in range(n):
+            self._step(tau)
+        qpos, qvel = np.array(d.qpos), np.array(d.qvel)
+        if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
+            raise self._diverged("the MuJoCo state became non-finite", t + dt, q, v)
+        q_new = self.world.configuration(qpos, self.nq)
+        depth = self.penetration(q_new)
+        if float(np.max(depth)) > self.max_penetration:
+            raise self._diverged(
+                f"the contact sphere is {float(np.max(depth)):.3g} m deep in surface "
+                f"{int(np.argmax(depth))} (max_penetration = {self.max_penetration:g} m)",
+                t + dt, q, v)
+        return q_new, qvel
+
+    def dynamics(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                 T: np.ndarray | None = None,
+                 active: Sequence[bool] | None = None) -> ContactDynamics:
+        """MuJoCo's forward dynamics at (q, v, τ, t), with the explicit friction of the
+        last step's normal forces; does not change the plant (events, friction memory).
+
+        Args:
+            t: Time [s].
+            q: Configuration (nq).
+            v: Velocity (nv).
+            tau: Joint torque (nv).
+            T: Force selection (m x 3); the reading f = T F is returned.
+            active: Not supported (MuJoCo decides the contacts): must be None.
+
+        Returns:
+            q̈, λ (the normal force per unit ‖∇φ_i‖), F, f, Φ, Φ̇, Φ̈, the present contacts
+            and a zero residual (MuJoCo imposes no Baumgarte target).
+        """
+        if active is not None:
+            raise InvalidInput("active: the MuJoCo engine decides the contacts itself; "
+                               "pass active=None")
+        t = real(t, "t [s]")
+        q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
+        tau = vector(tau, "tau", self.nv)
+        T = self._rigid._check_selection(T)
+        mj, m, d = self._mj, self.world.model, self._data
+        self._set_state(t, q, v)
+        mj.mj_fwdPosition(m, d)
+        mj.mj_fwdVelocity(m, d)
+        present, ids, normals = self._contacts()
+        J, F_t = self._friction(present, normals)
+        self._applied(t, tau, J, F_t)
+        mj.mj_fwdActuation(m, d)
+        mj.mj_fwdAcceleration(m, d)
+        mj.mj_fwdConstraint(m, d)
+        normal, F = self._forces(ids)
+        if self.explicit:
+            F = F + F_t
+        a = np.array(d.qacc)
+        model, data = self.robot.model, self._pin_data
+        pin.forwardKinematics(model, data, q, v, a)
+        p = pin.updateFramePlacement(model, data, self.frame_id).translation.copy()
+        pddot = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).linear
+        pdot = J @ v
+        phi, D, w, kappa = self._geometry.evaluate(p, pdot)
+        out = ContactDynamics(a=a, lam=normal / w, F=F, f=None if T is None else T @ F,
+                              phi=np.array(phi), phi_dot=D @ pdot,
+                              phi_ddot=D @ pddot + kappa, active=present,
+                              residual=np.zeros(self.m))
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(F))):
+            raise SimulationDiverged(f"the MuJoCo dynamics are not finite at t = {t}", t,
+                                     (t, q.copy(), v.copy()))
+        return out
+
+    def penetration(self, q: np.ndarray) -> np.ndarray:
+        """Depth of the contact sphere in each surface at q (m) [m], 0 where apart.
+
+        MuJoCo's own distance (``mj_fwdPosition``'s contacts), not Φ.
+        """
+        mj, m, d = self._mj, self.world.model, self._data
+        qpos, qvel = np.array(d.qpos), np.array(d.qvel)
+        d.qpos[:] = self.world.qpos(vector(q, "q", self.nq))
+        mj.mj_fwdPosition(m, d)
+        depth = np.zeros(self.m)
+        for i, contacts in enumerate(self._contacts()[1]):
+            for c in contacts:
+                depth[i] = max(depth[i], -float(d.contact.dist[c]))
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        return depth
+
+    def project(self, q_guess: np.ndarray, coordinates: ConstraintCoordinates | None = None,
+                keep: Sequence[int] = ()) -> np.ndarray:
+        """Project a configuration onto Φ = 0: :meth:`Plant.project` of the same world."""
+        return self._rigid.project(q_guess, coordinates, keep)
+
+    def consistent_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """v with Φ̇ = 0 for every constraint: :meth:`Plant.consistent_velocity`."""
+        return self._rigid.consistent_velocity(q, v)
+
+    def _diverged(self, what: str, t: float, q, v) -> SimulationDiverged:
+        return SimulationDiverged(
+            f"MuJoCo simulation diverged at t = {t:.6g} s: {what}. Likely causes: a torque "
+            "that chatters (boundary layer too thin for the sample time), a contact "
+            "reading the controller cannot use (try plant.mujoco.friction = 'explicit'), "
+            "or a timestep too large for plant.mujoco.solref. The last finite state is "
+            "attached.", t, (t, np.array(q), np.array(v)))
+
+
+def build_mujoco_plant(spec: Mapping, robot: Robot, frame: str, surfaces: SurfaceStack,
+                       disturbance: Disturbance | None, sample_time: float, substeps: int,
+                       q0: np.ndarray) -> MujocoPlant:
+    """The MuJoCo plant of a scenario's ``[plant]`` section, checked at q0.
+
+    The default MuJoCo step is the rigid plant's substep, sample_time / substeps.
+
+    Raises:
+        InvalidInput: A bad ``[plant.mujoco]`` key or a timestep that does not divide the
+            sample time.
+        MujocoUnavailable, MujocoModelError: See :class:`MujocoPlant`.
+    """
+    options = MujocoOptions.from_spec(spec.get("mujoco"))
+    h = options.timestep or sample_time / substeps
+    n = sample_time / h
+    if abs(n - round(n)) > 1e-6 * n or round(n) < 1:
+        raise InvalidInput(f"plant.mujoco.timestep = {h:g} s must divide sample_time = "
+                           f"{sample_time:g} s into a whole number of steps")
+    return MujocoPlant(robot, frame, surfaces, float(spec["friction"]), disturbance,
+                       options=options, timestep=h,
+                       sliding_regularization=float(spec.get(
+                           "sliding_regularization", DEFAULT_SLIDING_REGULARIZATION)),
+                       check_at=q0)
