@@ -28,6 +28,12 @@ CONES = ("pyramidal", "elliptic")
 CHECK_TOLERANCE = 1e-6
 """Relative tolerance of :func:`check_model` on M, bias forces, p and J."""
 
+START_OVERLAP = 1e-8
+"""[m] The geoms sit this much less deep than the offset surfaces, so that a start exactly on
+a surface (|φ| ~ 1e-12 after the projection) is already in contact, as the rigid plant's
+start is: a contact MuJoCo misses for the first step lets the robot hit the surface at
+g h and ring (0.9 µm overshoot, 5 N on the UMS-2's first reading)."""
+
 _HALF_LENGTH = 50.0  # [m] half-length of a cylinder geom: "infinite" at robot scale
 
 
@@ -290,17 +296,18 @@ def build_world(robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surf
         raise MujocoModelError(f"contact frame {frame!r} is fixed to the world")
     carrier = bodies[fr.parentJoint]
     r = options.tool_radius
+    deep = r - START_OVERLAP
     condim = 1 if options.friction == "explicit" else 3
     mu = [float(friction), 0.0, 0.0]
     contact = {"solref": list(options.solref), "solimp": list(options.solimp),
-               "condim": condim, "friction": mu, "margin": 0.0, "gap": 0.0}
+               "condim": condim, "friction": mu, "margin": 0.0}
     pos = fr.placement.translation.copy()
     carrier.add_site(name="contact", pos=pos, quat=_quat(fr.placement.rotation))
     carrier.add_geom(name="tool", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0.0, 0.0],
                      pos=pos, contype=1, conaffinity=0, **contact)
     stack = list(surfaces)
     for i, surface in enumerate(stack):
-        args = _surface_geom(mujoco, surface, r, i)
+        args = _surface_geom(mujoco, surface, deep, i)
         for k in ("pos",):
             args[k] = np.asarray(args[k], dtype=float)
         spec.worldbody.add_geom(name=f"surface_{i}", contype=0, conaffinity=1, **args,

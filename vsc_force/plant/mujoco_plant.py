@@ -32,10 +32,6 @@ from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from .front import ContactDynamics, Plant
 from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
 
-PRESENCE_BAND = 1e-5
-"""[m] A contact is *present* while the contact sphere is within this distance of its
-surface (MuJoCo ``margin = gap``: listed, but pushing only when penetrating)."""
-
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 ForceListener = Callable[[float, np.ndarray], None]
@@ -95,8 +91,6 @@ class MujocoPlant:
         if check_at is not None:
             self.model_check_error = check_model(self.world, robot, frame, check_at)
         m = self.world.model
-        m.geom_margin[:] = PRESENCE_BAND
-        m.geom_gap[:] = PRESENCE_BAND
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self._data = mujoco.MjData(m)
         self._geometry = ContactGeometry(self.surfaces)
@@ -136,7 +130,7 @@ class MujocoPlant:
                 present; without it every contact starts present (as the rigid plant).
         """
         self._mj.mj_resetData(self.world.model, self._data)
-        self._normal = np.zeros(self.m)
+        self._normal = None  # set by the first step: see _prime
         self._present = np.ones(self.m, dtype=bool)
         self.events: list[ContactEvent] = []
         if q is not None:
@@ -181,8 +175,6 @@ class MujocoPlant:
         tool = self.world.tool_geom
         for i, contacts in enumerate(ids):
             for c in contacts:
-                if d.contact.efc_address[c] < 0:  # inside the presence band, not pushing
-                    continue
                 mj.mj_contactForce(m, d, c, f6)
                 # f6[:3] in the contact frame is the force on geom2 (pushing it along the
                 # frame's normal); the surface is geom2 unless the tool is.
@@ -220,6 +212,8 @@ class MujocoPlant:
         """One MuJoCo step with the torque held; updates the friction memory and events."""
         mj, m, d = self._mj, self.world.model, self._data
         t = float(d.time)
+        if self._normal is None:
+            self._prime(t, tau)
         mj.mj_step1(m, d)
         present, ids, normals = self._contacts()
         J, F_t = self._friction(present, normals)
@@ -239,6 +233,34 @@ class MujocoPlant:
                     time=t, kind=kind, constraint=int(i),
                     normal_speed=float(speeds[i]) if present[i] else 0.0))
             self._present = present
+
+    def _prime(self, t: float, tau: np.ndarray, iterations: int = 8) -> None:
+        """The normal forces at the first state, for the first step's explicit friction.
+
+        Fixed-point passes f_n <- f_n(F_t(f_n)) of the forward dynamics from f_n = 0 (the
+        rigid plant solves friction and normal force together at every state).
+        """
+        self._normal = np.zeros(self.m)
+        if not (self.explicit and self.friction):
+            return
+        for _ in range(iterations):
+            self._normal = self._forward(t, tau)[1]
+
+    def _forward(self, t: float, tau: np.ndarray):
+        """Forward dynamics at the data's state: (present, normal forces, F, J, F_t)."""
+        mj, m, d = self._mj, self.world.model, self._data
+        mj.mj_fwdPosition(m, d)
+        mj.mj_fwdVelocity(m, d)
+        present, ids, normals = self._contacts()
+        J, F_t = self._friction(present, normals)
+        self._applied(t, tau, J, F_t)
+        mj.mj_fwdActuation(m, d)
+        mj.mj_fwdAcceleration(m, d)
+        mj.mj_fwdConstraint(m, d)
+        normal, F = self._forces(ids)
+        if self.explicit:
+            F = F + F_t
+        return present, normal, F, J
 
     # ------------------------------------------------------------------ public
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
@@ -303,20 +325,13 @@ class MujocoPlant:
         q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
         tau = vector(tau, "tau", self.nv)
         T = self._rigid._check_selection(T)
-        mj, m, d = self._mj, self.world.model, self._data
         self._set_state(t, q, v)
-        mj.mj_fwdPosition(m, d)
-        mj.mj_fwdVelocity(m, d)
-        present, ids, normals = self._contacts()
-        J, F_t = self._friction(present, normals)
-        self._applied(t, tau, J, F_t)
-        mj.mj_fwdActuation(m, d)
-        mj.mj_fwdAcceleration(m, d)
-        mj.mj_fwdConstraint(m, d)
-        normal, F = self._forces(ids)
-        if self.explicit:
-            F = F + F_t
-        a = np.array(d.qacc)
+        memory = self._normal
+        if memory is None:
+            self._prime(t, tau)
+        present, normal, F, J = self._forward(t, tau)
+        self._normal = memory
+        a = np.array(self._data.qacc)
         model, data = self.robot.model, self._pin_data
         pin.forwardKinematics(model, data, q, v, a)
         p = pin.updateFramePlacement(model, data, self.frame_id).translation.copy()
