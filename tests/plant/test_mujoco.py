@@ -10,13 +10,13 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from vsc_force.cli import main  # noqa: E402
-from vsc_force.exceptions import ScenarioError, VscForceError  # noqa: E402
-from vsc_force.model.robot import Robot  # noqa: E402
-from vsc_force.model.surfaces import Plane, Sphere, SurfaceStack  # noqa: E402
-from vsc_force.plant.events import LIFT_OFF, TOUCH_DOWN  # noqa: E402
-from vsc_force.plant.front import Plant  # noqa: E402
-from vsc_force.plant.mujoco_model import (  # noqa: E402
+from vsc_force.cli import main
+from vsc_force.exceptions import ScenarioError, VscForceError
+from vsc_force.model.robot import Robot
+from vsc_force.model.surfaces import Plane, Sphere, SurfaceStack
+from vsc_force.plant.events import LIFT_OFF, TOUCH_DOWN
+from vsc_force.plant.front import Plant
+from vsc_force.plant.mujoco_model import (
     MujocoModelError,
     MujocoOptions,
     MujocoUnavailable,
@@ -24,11 +24,11 @@ from vsc_force.plant.mujoco_model import (  # noqa: E402
     check_model,
     import_mujoco,
 )
-from vsc_force.plant.mujoco_plant import MujocoPlant  # noqa: E402
-from vsc_force.scenarios.experiment import build_experiment  # noqa: E402
-from vsc_force.scenarios.results import ARRAY_KEYS, SUMMARY_KEYS  # noqa: E402
-from vsc_force.scenarios.schema import Scenario  # noqa: E402
-from vsc_force.scenarios.simulation import simulate  # noqa: E402
+from vsc_force.plant.mujoco_plant import MujocoPlant
+from vsc_force.scenarios.experiment import build_experiment
+from vsc_force.scenarios.results import ARRAY_KEYS, SUMMARY_KEYS
+from vsc_force.scenarios.schema import Scenario
+from vsc_force.scenarios.simulation import simulate
 
 WALL = Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])  # the UMS-2's true wall, x - 0.3 y = 0
 PANDA_LOCK = ["panda_finger_joint1", "panda_finger_joint2"]
@@ -69,7 +69,7 @@ def test_model_check_catches_a_payload_on_the_wrong_link(panda):
     table = [Plane([0.477, 0.0, 0.38], [0.0, 0.0, -1.0])]
     q0 = true.configuration(PANDA_Q)
     world = build_world(wrong, "panda_hand_tcp", table, 0.0, MujocoOptions(), 3e-4)
-    with pytest.raises(MujocoModelError, match="mass matrix M.*relative difference"):
+    with pytest.raises(MujocoModelError, match=r"mass matrix M.*relative difference"):
         check_model(world, true, "panda_hand_tcp", q0)
     # A wrong gravity shows in the bias forces alone (M and J do not see it).
     moon = Robot.load("ums2", gravity=[0.0, -1.62, 0.0])
@@ -163,7 +163,7 @@ def test_lift_off_and_touch_down_events(ums2):
 def test_constructor_and_option_errors(ums2):
     with pytest.raises(VscForceError, match="friction must be one of"):
         MujocoOptions.from_spec({"friction": "coulomb"})
-    with pytest.raises(VscForceError, match="unknown key 'solrf'.*'solref'"):
+    with pytest.raises(VscForceError, match=r"unknown key 'solrf'.*'solref'"):
         MujocoOptions.from_spec({"solrf": [0.01, 1.0]})
     with pytest.raises(VscForceError, match="solimp"):
         MujocoOptions.from_spec({"solimp": [1.2, 0.9, 0.001, 0.5, 2]})
@@ -199,7 +199,7 @@ def test_scenario_keys_and_dispatch():
     assert ex.plant.model_check_error < 1e-9
     with pytest.raises(ScenarioError, match=r"plant.engine must be one of \['rigid', 'mujoco'\]"):
         build_experiment(Scenario.load("ums2_paper", ["plant.engine=bullet"]))
-    with pytest.raises(ScenarioError, match="unknown key 'plant.mujoco.stiffness'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'plant\.mujoco\.stiffness'"):
         Scenario.load("ums2_paper", ["plant.mujoco.stiffness=1e6"])
     with pytest.raises(ScenarioError, match="must divide sample_time"):
         build_experiment(Scenario.load("ums2_paper", ["plant.engine=mujoco",

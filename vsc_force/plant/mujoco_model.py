@@ -280,8 +280,8 @@ def build_world(robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surf
         body.explicitinertial = True
         body.mass = max(float(inertia.mass), 1e-12)
         body.ipos = np.array(inertia.lever, dtype=float)
-        I = np.array(inertia.inertia, dtype=float)
-        body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+        rot = np.array(inertia.inertia, dtype=float)  # about the centre of mass
+        body.fullinertia = [rot[0, 0], rot[1, 1], rot[2, 2], rot[0, 1], rot[0, 2], rot[1, 2]]
         jtype = mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge" else mujoco.mjtJoint.mjJNT_SLIDE
         body.add_joint(name=model.names[j], type=jtype, axis=axis,
                        armature=float(model.armature[joint.idx_v]))

@@ -282,7 +282,7 @@ class MujocoPlant:
         dt = real(dt, "dt [s]", positive=True)
         q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
         tau = vector(tau, "tau", self.nv)
-        n = max(1, int(round(dt / self.timestep)))
+        n = max(1, round(dt / self.timestep))
         self.world.model.opt.timestep = dt / n
         self._set_state(t, q, v)
         d = self._data
@@ -303,8 +303,10 @@ class MujocoPlant:
     def dynamics(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                  T: np.ndarray | None = None,
                  active: Sequence[bool] | None = None) -> ContactDynamics:
-        """MuJoCo's forward dynamics at (q, v, τ, t), with the explicit friction of the
-        last step's normal forces; does not change the plant (events, friction memory).
+        """MuJoCo's forward dynamics at (q, v, τ, t); does not change the plant.
+
+        The explicit friction uses the last step's normal forces; the events and the
+        friction memory are left as they were.
 
         Args:
             t: Time [s].
@@ -369,7 +371,7 @@ class MujocoPlant:
         return self._rigid.project(q_guess, coordinates, keep)
 
     def consistent_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """v with Φ̇ = 0 for every constraint: :meth:`Plant.consistent_velocity`."""
+        """V with Φ̇ = 0 for every constraint: :meth:`Plant.consistent_velocity`."""
         return self._rigid.consistent_velocity(q, v)
 
     def _diverged(self, what: str, t: float, q, v) -> SimulationDiverged:
