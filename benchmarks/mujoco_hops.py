@@ -1,0 +1,104 @@
+"""Hop statistics of MuJoCo's stiff sliding contact under a constant push (no controller).
+
+    PYTHONPATH=$PWD python benchmarks/mujoco_hops.py [--duration 0.5]
+
+The UMS-2 pushes its true wall (x - 0.3 y = 0, μ = 0.2) with τ = g + Jᵀ(30 N n̂) plus
+15 N up the vertical joint, so the tool slides up the wall while pressing 30 N. Every
+MuJoCo step's force (``MujocoPlant.force_listener``) is split into its normal part
+f_n = F·n̂; the table gives the fraction of steps with f_n < 1 N ("hops"), the mean,
+max and standard deviation of f_n, and the mean friction ratio |F_t| / f_n, for each
+friction mode and cone, beside the rigid plant at the same samples.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from vsc_force.model.robot import Robot
+from vsc_force.model.surfaces import Plane
+from vsc_force.plant.front import Plant
+from vsc_force.plant.mujoco_model import MujocoOptions
+from vsc_force.plant.mujoco_plant import MujocoPlant
+
+WALL = Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])
+TS = 0.00125
+
+
+def push(robot: Robot) -> np.ndarray:
+    """The constant torque: hold 30 N against the wall and drive 15 N up it."""
+    n = WALL.normal / np.linalg.norm(WALL.normal)
+    t = robot.terms(np.zeros(2), np.zeros(2), "tool")
+    return t.g + t.J.T @ (30.0 * n) + np.array([15.0, 0.0])
+
+
+def stats(forces: np.ndarray) -> dict:
+    """Hop statistics of world forces (k x 3) on the wall."""
+    n = WALL.normal / np.linalg.norm(WALL.normal)
+    fn = forces @ n
+    ft = np.linalg.norm(forces - np.outer(fn, n), axis=1)
+    pushing = fn > 1.0
+    return {"hop_fraction": float(np.mean(~pushing)), "mean": float(np.mean(fn)),
+            "max": float(np.max(fn)), "std": float(np.std(fn)),
+            "friction_ratio": float(np.mean(ft[pushing] / fn[pushing])) if pushing.any()
+            else float("nan")}
+
+
+def run_mujoco(robot: Robot, options: MujocoOptions, duration: float) -> dict:
+    """Step forces of one MuJoCo configuration."""
+    plant = MujocoPlant(robot, "tool", [WALL], 0.2, options=options, check_at=np.zeros(2))
+    steps: list[np.ndarray] = []
+    plant.force_listener = lambda t, F: steps.append(F.copy())
+    q, v, tau = np.zeros(2), np.zeros(2), push(robot)
+    for k in range(round(duration / TS)):
+        q, v = plant.advance(k * TS, q, v, tau, TS, 4)
+    out = stats(np.array(steps))
+    out["speed"] = float(v[0])
+    return out
+
+
+def run_rigid(robot: Robot, duration: float) -> dict:
+    """The rigid plant's force at every sample."""
+    plant = Plant(robot, "tool", [WALL], 0.2)
+    q, v, tau = np.zeros(2), np.zeros(2), push(robot)
+    forces = []
+    for k in range(round(duration / TS)):
+        forces.append(plant.dynamics(k * TS, q, v, tau).F)
+        q, v = plant.advance(k * TS, q, v, tau, TS, 4)
+    out = stats(np.array(forces))
+    out["speed"] = float(v[0])
+    return out
+
+
+CASES = [
+    ("explicit", {}),
+    ("contact, pyramidal", {"friction": "contact"}),
+    ("contact, elliptic", {"friction": "contact", "cone": "elliptic"}),
+    ("contact, elliptic, impratio 100", {"friction": "contact", "cone": "elliptic",
+                                         "impratio": 100.0}),
+    ("contact, solref 0.02 s", {"friction": "contact", "solref": (0.02, 1.0)}),
+]
+
+
+def main() -> None:
+    """Print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=0.5)
+    args = ap.parse_args()
+    robot = Robot.load("ums2", gravity=[0.0, -9.8, 0.0])
+    print("| plant | steps with f_n < 1 N | mean f_n [N] | max f_n [N] | std f_n [N] | "
+          "mean abs(F_t)/f_n | sliding speed at the end [m/s] |")
+    print("|---|---|---|---|---|---|---|")
+    rows = [("rigid (per sample)", run_rigid(robot, args.duration))]
+    for label, spec in CASES:
+        rows.append((f"MuJoCo {label}", run_mujoco(robot, MujocoOptions(**spec),
+                                                   args.duration)))
+    for label, r in rows:
+        print(f"| {label} | {100 * r['hop_fraction']:.1f} % | {r['mean']:.2f} | "
+              f"{r['max']:.1f} | {r['std']:.2f} | {r['friction_ratio']:.3f} | "
+              f"{r['speed']:.4f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
