@@ -6,8 +6,9 @@ the simulation loop and the experiment use (``advance``, ``dynamics``, ``project
 τ is held over each control sample while MuJoCo takes steps of ``timestep``; the joint
 disturbance enters as ``qfrc_applied = τ - f̄(t)``. With ``friction = "explicit"`` the
 MuJoCo contact is frictionless and the scenario's Coulomb law is applied at the contact
-point as the joint force -Jᵀ F_t with F_t = μ Σ f_n t̂ from the previous step's normal
-forces (``forces.interaction_matrix``'s law); with ``"contact"`` MuJoCo's own friction
+point as the joint force -Jᵀ F_t with F_t = μ Σ f_n t̂, solved consistently with the
+normal forces f_n it causes (``forces.interaction_matrix``'s law); with ``"contact"``
+MuJoCo's own friction
 acts. The force F is the force of the robot on the environment in the world frame
 (``mj_contactForce`` rotated out of the contact frame). See ``docs/mujoco.md``.
 """
@@ -123,14 +124,13 @@ class MujocoPlant:
         return self._present.copy()
 
     def reset(self, q: np.ndarray | None = None) -> None:
-        """Clear MuJoCo's data (warm start), the friction memory and the event list.
+        """Clear MuJoCo's data (warm start) and the event list.
 
         Args:
             q: Optional initial configuration (nq): the contacts present there start
                 present; without it every contact starts present (as the rigid plant).
         """
         self._mj.mj_resetData(self.world.model, self._data)
-        self._normal = None  # set by the first step: see _prime
         self._present = np.ones(self.m, dtype=bool)
         self.events: list[ContactEvent] = []
         if q is not None:
@@ -185,44 +185,68 @@ class MujocoPlant:
                 F += world
         return normal, F
 
-    def _friction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
-        """(J (3 x nv), explicit Coulomb force on the environment F_t (3) [N]).
+    def _direction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
+        """(J (3 x nv), μ t̂ (3)): the explicit friction on the environment per newton of
+        total normal force, zero without friction or contact.
 
-        F_t = μ (Σ_i f_n,i) t̂ with the previous step's normal forces f_n,i of the present
-        contacts and t̂ = v_t / max(‖v_t‖, v_reg), v_t the part of ṗ = J v tangent to
-        them (the rigid plant's law, ``forces.interaction_matrix``).
+        t̂ = v_t / max(‖v_t‖, v_reg) with v_t the part of ṗ = J v tangent to the present
+        contacts: the rigid plant's law (``forces.interaction_matrix``).
         """
         J = self._jac
         self._mj.mj_jacSite(self.world.model, self._data, J, None, self.world.site)
         if not (self.explicit and self.friction) or not np.any(present):
             return J, np.zeros(3)
-        pushing = present & (self._normal > 0.0)
-        if not np.any(pushing):
-            return J, np.zeros(3)
-        vt = tangential_velocity(normals[pushing], J @ self._data.qvel)
+        vt = tangential_velocity(normals[present], J @ self._data.qvel)
         that = vt / max(math.sqrt(float(vt @ vt)), self.sliding_regularization)
-        return J, self.friction * float(np.sum(self._normal[pushing])) * that
+        return J, self.friction * that
 
-    def _applied(self, t: float, tau: np.ndarray, J, F_t) -> None:
-        """qfrc_applied = τ - f̄(t) - Jᵀ F_t (Eq. 1 with the friction of the robot's side)."""
+    def _solve(self, t: float, tau: np.ndarray, ids, J, F_t) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's q̈ and contact forces with qfrc_applied = τ - f̄(t) - Jᵀ F_t.
+
+        Returns:
+            (normal force per surface (m) [N], MuJoCo's world contact force of the robot on
+            the surfaces (3) [N]); q̈ is left in the data.
+        """
+        mj, m, d = self._mj, self.world.model, self._data
         out = tau if self._dist is None else tau - self._dist(t)
-        self._data.qfrc_applied[:] = out - J.T @ F_t
+        d.qfrc_applied[:] = out - J.T @ F_t
+        mj.mj_fwdActuation(m, d)
+        mj.mj_fwdAcceleration(m, d)
+        mj.mj_fwdConstraint(m, d)
+        return self._forces(ids)
+
+    def _accelerate(self, t: float, tau: np.ndarray, ids, J, direction):
+        """q̈ and the forces with the explicit friction consistent with the normal force.
+
+        The total normal force S is affine in the friction magnitude x it is solved with,
+        S(x) = S(0) + s x (one soft contact row per surface, fixed active set), so two
+        solves give s and a third the fixed point x = S(0) / (1 - s), as the rigid plant
+        solves λ with its friction in one system. A friction lagged by one step instead
+        rings where s < -1 (46 lift-offs on kinova_plane, docs/mujoco.md); for s ≥ 1 (no
+        consistent push, a Painlevé-type case) x = S(0) is used.
+
+        Returns:
+            (normal force per surface (m) [N], world force of the robot on the surfaces,
+            friction included (3) [N]).
+        """
+        normal, F = self._solve(t, tau, ids, J, np.zeros(3))
+        S0 = float(np.sum(normal))
+        if not direction.any() or S0 <= 0.0:
+            return normal, F
+        slope = (float(np.sum(self._solve(t, tau, ids, J, S0 * direction)[0])) - S0) / S0
+        x = S0 / (1.0 - slope) if slope < 1.0 else S0
+        normal, F = self._solve(t, tau, ids, J, x * direction)
+        return normal, F + x * direction
 
     def _step(self, tau: np.ndarray) -> None:
-        """One MuJoCo step with the torque held; updates the friction memory and events."""
+        """One MuJoCo step (semi-implicit Euler) with the torque held; records events."""
         mj, m, d = self._mj, self.world.model, self._data
         t = float(d.time)
-        if self._normal is None:
-            self._prime(t, tau)
-        mj.mj_step1(m, d)
+        mj.mj_step1(m, d)  # position and velocity stages, collision
         present, ids, normals = self._contacts()
-        J, F_t = self._friction(present, normals)
-        self._applied(t, tau, J, F_t)
-        mj.mj_step2(m, d)
-        normal, F = self._forces(ids)
-        self._normal = normal
-        if self.explicit:
-            F = F + F_t
+        J, direction = self._direction(present, normals)
+        F = self._accelerate(t, tau, ids, J, direction)[1]
+        mj.mj_Euler(m, d)
         if self.force_listener is not None:
             self.force_listener(t, F)
         if np.any(present != self._present):
@@ -233,34 +257,6 @@ class MujocoPlant:
                     time=t, kind=kind, constraint=int(i),
                     normal_speed=float(speeds[i]) if present[i] else 0.0))
             self._present = present
-
-    def _prime(self, t: float, tau: np.ndarray, iterations: int = 8) -> None:
-        """The normal forces at the first state, for the first step's explicit friction.
-
-        Fixed-point passes f_n <- f_n(F_t(f_n)) of the forward dynamics from f_n = 0 (the
-        rigid plant solves friction and normal force together at every state).
-        """
-        self._normal = np.zeros(self.m)
-        if not (self.explicit and self.friction):
-            return
-        for _ in range(iterations):
-            self._normal = self._forward(t, tau)[1]
-
-    def _forward(self, t: float, tau: np.ndarray):
-        """Forward dynamics at the data's state: (present, normal forces, F, J, F_t)."""
-        mj, m, d = self._mj, self.world.model, self._data
-        mj.mj_fwdPosition(m, d)
-        mj.mj_fwdVelocity(m, d)
-        present, ids, normals = self._contacts()
-        J, F_t = self._friction(present, normals)
-        self._applied(t, tau, J, F_t)
-        mj.mj_fwdActuation(m, d)
-        mj.mj_fwdAcceleration(m, d)
-        mj.mj_fwdConstraint(m, d)
-        normal, F = self._forces(ids)
-        if self.explicit:
-            F = F + F_t
-        return present, normal, F, J
 
     # ------------------------------------------------------------------ public
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
@@ -305,8 +301,7 @@ class MujocoPlant:
                  active: Sequence[bool] | None = None) -> ContactDynamics:
         """MuJoCo's forward dynamics at (q, v, τ, t); does not change the plant.
 
-        The explicit friction uses the last step's normal forces; the events and the
-        friction memory are left as they were.
+        The events are left as they were.
 
         Args:
             t: Time [s].
@@ -328,12 +323,13 @@ class MujocoPlant:
         tau = vector(tau, "tau", self.nv)
         T = self._rigid._check_selection(T)
         self._set_state(t, q, v)
-        memory = self._normal
-        if memory is None:
-            self._prime(t, tau)
-        present, normal, F, J = self._forward(t, tau)
-        self._normal = memory
-        a = np.array(self._data.qacc)
+        mj, m, d = self._mj, self.world.model, self._data
+        mj.mj_fwdPosition(m, d)
+        mj.mj_fwdVelocity(m, d)
+        present, ids, normals = self._contacts()
+        J, direction = self._direction(present, normals)
+        normal, F = self._accelerate(t, tau, ids, J, direction)
+        a = np.array(d.qacc)
         model, data = self.robot.model, self._pin_data
         pin.forwardKinematics(model, data, q, v, a)
         p = pin.updateFramePlacement(model, data, self.frame_id).translation.copy()
