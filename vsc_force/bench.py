@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import InvalidInput, ScenarioError
+from .exceptions import InvalidInput, ScenarioError, VscForceError
 
 ARM_SCENARIOS = {"ums2": "ums2_paper", "ur5": "ur5_sphere", "panda": "panda_tilted_plane",
                  "kinova": "kinova_plane"}
@@ -600,6 +600,29 @@ def fit_line(fit: dict) -> str:
     return f"cost ∝ nv^p over {', '.join(fit['chains'])}: " + ", ".join(parts)
 
 
+def _mujoco_lines(cases) -> list[str]:
+    """The MuJoCo plant's cost per sample beside the rigid plant's (when MuJoCo is there)."""
+    try:
+        from .plant.mujoco_plant import build_mujoco_plant, cost_per_sample
+    except ImportError:  # pragma: no cover - mujoco is an optional extra
+        return []
+    lines = []
+    for c in cases:
+        ex = c.experiment
+        if ex is None or c.robot.startswith("chain"):
+            continue
+        try:
+            mj = build_mujoco_plant(ex.scenario.data["plant"], ex.robot, ex.frame,
+                                    ex.plant.surfaces, ex.plant.disturbance,
+                                    ex.scenario.sample_time, ex.scenario.substeps, ex.q0)
+        except VscForceError as err:
+            lines.append(f"{c.robot}: MuJoCo plant unavailable ({err})")
+            continue
+        lines.append(f"{c.robot}: plant per sample: rigid {cost_per_sample(ex.plant, ex):.0f}"
+                     f" us, MuJoCo {cost_per_sample(mj, ex):.0f} us")
+    return lines
+
+
 def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None = None,
               repeats: int = 7, *, block: float = 0.02, rtf_duration: float | None = None,
               rtf_repeats: int = 3, timers: Sequence[str] = TIMER_NAMES,
@@ -649,6 +672,8 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
     result = BenchResult(rows=rows, machine=machine_info(), command=command,
                          fit=chain_fit(rows))
     print(format_table(rows), file=out)
+    for line in _mujoco_lines(cases):
+        print(line, file=out)
     if result.fit:
         print(fit_line(result.fit), file=out)
     m = result.machine

@@ -16,6 +16,8 @@ acts. The force F is the force of the robot on the environment in the world fram
 from __future__ import annotations
 
 import math
+import statistics
+import time
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
@@ -402,3 +404,24 @@ def build_mujoco_plant(spec: Mapping, robot: Robot, frame: str, surfaces: Surfac
                        sliding_regularization=float(spec.get(
                            "sliding_regularization", DEFAULT_SLIDING_REGULARIZATION)),
                        check_at=q0)
+
+
+def cost_per_sample(plant, experiment, samples: int = 100, repeats: int = 5) -> float:
+    """Median wall time of one ``plant.advance`` over a control sample [µs].
+
+    Any plant with the rigid plant's ``advance`` and ``reset``: from the experiment's start
+    with the controller's first torque held, ``repeats`` blocks of ``samples`` samples.
+    """
+    sc = experiment.scenario
+    ctrl = experiment.controller
+    ctrl.reset()
+    tau = ctrl.step(0.0, experiment.q0, experiment.v0, experiment.f0)
+    times = []
+    for _ in range(repeats):
+        plant.reset()
+        q, v = experiment.q0.copy(), experiment.v0.copy()
+        start = time.perf_counter()
+        for k in range(samples):
+            q, v = plant.advance(k * sc.sample_time, q, v, tau, sc.sample_time, sc.substeps)
+        times.append((time.perf_counter() - start) / samples * 1e6)
+    return statistics.median(times)
