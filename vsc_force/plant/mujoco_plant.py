@@ -188,9 +188,9 @@ class MujocoPlant:
         return normal, F
 
     def _direction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
-        """(J (3 x nv), μ t̂ (3)): the explicit friction on the environment per newton of
-        total normal force, zero without friction or contact.
+        """(J (3 x nv), μ t̂ (3)): explicit friction per newton of total normal force.
 
+        μ t̂ is the friction on the environment, zero without friction or contact;
         t̂ = v_t / max(‖v_t‖, v_reg) with v_t the part of ṗ = J v tangent to the present
         contacts: the rigid plant's law (``forces.interaction_matrix``).
         """
