@@ -239,7 +239,6 @@ def contact_plant(spec: Mapping | None, rigid: Plant, key: str = "plant.contact"
 
 
 def penetration(plant, q: np.ndarray) -> np.ndarray:
-    """The penetration of each surface [m]: 0 for the rigid plant."""
-    if isinstance(plant, CompliantPlant):
-        return plant.penetration(q)
-    return np.zeros(plant.m)
+    """The penetration of each surface [m]: 0 for the rigid plant, else the engine's own."""
+    depth = getattr(plant, "penetration", None)  # compliant and MuJoCo engines have one
+    return np.zeros(plant.m) if depth is None else depth(q)

@@ -95,6 +95,9 @@ SCHEMA: dict[str, Any] = {
         "max_residual": NUMBER,
         "sensor": _Table("sensor"), "contact": _Table("contact"),       # issue 11
         "torque_limits": STRING_OR_NUMBERS, "joint_limits": STRING,
+        "engine": STRING,
+        "mujoco": {"timestep": NUMBER, "solref": NUMBERS, "solimp": NUMBERS, "cone": STRING,
+                   "impratio": NUMBER, "friction": STRING, "tool_radius": NUMBER},
         **_MODEL_KEYS,
     },
     "controller": {
@@ -143,7 +146,7 @@ DEFAULTS: dict[str, Any] = {
     "substeps": 4,
     "robot": {"contact_frame": "tool", "locked_joints": [], "locked_values": {}},
     "plant": {
-        "friction": 0.0, "disturbance": {"kind": "none"}, "unilateral": True,
+        "friction": 0.0, "disturbance": {"kind": "none"}, "unilateral": True, "engine": "rigid",
         "link_masses": {}, "link_mass_scale": {}, "payload": 0.0, "payload_frame": "",
     },
     "controller": {

@@ -1,0 +1,427 @@
+"""The true world simulated by MuJoCo: a second plant engine beside the rigid one.
+
+:class:`MujocoPlant` has the public methods of :class:`~vsc_force.plant.front.Plant` that
+the simulation loop and the experiment use (``advance``, ``dynamics``, ``project``,
+``consistent_velocity``, ``reset``, ``events``, ``m``, ``nq``, ``nv``, ``path``). The torque
+τ is held over each control sample while MuJoCo takes steps of ``timestep``; the joint
+disturbance enters as ``qfrc_applied = τ - f̄(t)``. With ``friction = "explicit"`` the
+MuJoCo contact is frictionless and the scenario's Coulomb law is applied at the contact
+point as the joint force -Jᵀ F_t with F_t = μ Σ f_n t̂, solved consistently with the
+normal forces f_n it causes (``forces.interaction_matrix``'s law); with ``"contact"``
+MuJoCo's own friction
+acts. The force F is the force of the robot on the environment in the world frame
+(``mj_contactForce`` rotated out of the contact frame). See ``docs/mujoco.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InvalidInput, SimulationDiverged
+from ..model.coordinates import ConstraintCoordinates
+from ..model.disturbances import Disturbance
+from ..model.forces import DEFAULT_SLIDING_REGULARIZATION
+from ..model.robot import Robot
+from ..model.surfaces import Surface, SurfaceStack
+from ..validation import real, vector
+from .contact_geometry import ContactGeometry, tangential_velocity
+from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
+from .front import ContactDynamics, Plant
+from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+ForceListener = Callable[[float, np.ndarray], None]
+"""Called after every MuJoCo step as listener(t, F) with the world force F (3) [N] of the
+robot on the environment at the step's start time t [s]: the hook through which a sensor
+model (filter, noise) sees the force inside the control sample."""
+
+
+class MujocoPlant:
+    """The true constrained robot of Eq. (1), simulated by MuJoCo.
+
+    Args:
+        robot: The true robot (masses and payload of the true world).
+        frame: Contact frame name.
+        surfaces: The true surfaces (m ≤ 3).
+        friction: Coulomb coefficient μ ≥ 0.
+        disturbance: Joint-space disturbance f̄(t), or None.
+        options: The ``[plant.mujoco]`` options.
+        timestep: MuJoCo step h [s] when ``options.timestep`` is None.
+        sliding_regularization: v_reg > 0 [m/s] of the explicit friction law (as the rigid
+            plant's).
+        max_penetration: A penetration beyond this stops :meth:`advance` [m].
+        check_at: A configuration (nq) at which (and near which) the MuJoCo model is
+            checked against Pinocchio's (:func:`~.mujoco_model.check_model`); None skips.
+
+    Raises:
+        MujocoUnavailable: MuJoCo is not installed.
+        MujocoModelError: The world cannot be built, or the model check failed.
+        InvalidInput: A parameter is out of range.
+    """
+
+    path = "mujoco"
+
+    def __init__(self, robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surface],
+                 friction: float = 0.0, disturbance: Disturbance | None = None, *,
+                 options: MujocoOptions | None = None, timestep: float = 0.0003125,
+                 sliding_regularization: float = DEFAULT_SLIDING_REGULARIZATION,
+                 max_penetration: float = 0.005, check_at: np.ndarray | None = None):
+        self._mj = mujoco = import_mujoco()
+        # The rigid plant validates the common arguments and owns the geometric
+        # projections (one copy of them): project() and consistent_velocity() delegate.
+        self._rigid = Plant(robot, frame, surfaces, friction, disturbance, jit=False,
+                            sliding_regularization=sliding_regularization)
+        self.robot, self.frame, self.frame_id = robot, frame, self._rigid.frame_id
+        self.surfaces, self.friction = self._rigid.surfaces, self._rigid.friction
+        self.disturbance = disturbance
+        self._dist = None if disturbance is None or disturbance.is_zero else disturbance
+        self.sliding_regularization = self._rigid.sliding_regularization
+        self.options = options or MujocoOptions()
+        self.timestep = real(self.options.timestep or timestep, "plant.mujoco.timestep [s]",
+                             positive=True)
+        self.max_penetration = real(max_penetration, "max_penetration [m]", positive=True)
+        self.explicit = self.options.friction == "explicit"
+        self.world = build_world(robot, frame, self.surfaces, self.friction, self.options,
+                                 self.timestep)
+        self.model_check_error = None
+        if check_at is not None:
+            self.model_check_error = check_model(self.world, robot, frame, check_at)
+        m = self.world.model
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self._data = mujoco.MjData(m)
+        self._geometry = ContactGeometry(self.surfaces)
+        self._geom_index = {g: i for i, g in enumerate(self.world.surface_geoms)}
+        self._pin_data = robot.model.createData()
+        self._jac = np.zeros((3, robot.nv))
+        self._f6 = np.zeros(6)
+        self.force_listener: ForceListener | None = None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def m(self) -> int:
+        """Number of constraints."""
+        return self.surfaces.m
+
+    @property
+    def nv(self) -> int:
+        """Number of joint velocities."""
+        return self.robot.nv
+
+    @property
+    def nq(self) -> int:
+        """Number of configuration coordinates."""
+        return self.robot.nq
+
+    @property
+    def active(self) -> np.ndarray:
+        """Which contacts were present after the last step (m, bool; a copy)."""
+        return self._present.copy()
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """Clear MuJoCo's data (warm start) and the event list.
+
+        Args:
+            q: Optional initial configuration (nq): the contacts present there start
+                present; without it every contact starts present (as the rigid plant).
+        """
+        self._mj.mj_resetData(self.world.model, self._data)
+        self._present = np.ones(self.m, dtype=bool)
+        self.events: list[ContactEvent] = []
+        if q is not None:
+            q = vector(q, "q", self.nq)
+            self._set_state(0.0, q, np.zeros(self.nv))
+            self._mj.mj_fwdPosition(self.world.model, self._data)
+            self._present = self._contacts()[0]
+
+    # ------------------------------------------------------------------ one step
+    def _set_state(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        d = self._data
+        d.time = t
+        d.qpos[:] = self.world.qpos(q)
+        d.qvel[:] = v
+
+    def _contacts(self):
+        """(present (m), contact ids per surface, unit normals into the material (m x 3))."""
+        d = self._data
+        present = np.zeros(self.m, dtype=bool)
+        ids: list[list[int]] = [[] for _ in range(self.m)]
+        normals = np.zeros((self.m, 3))
+        index, tool = self._geom_index, self.world.tool_geom
+        for c in range(d.ncon):
+            g1, g2 = d.contact.geom[c]
+            other = g1 if g2 == tool else g2 if g1 == tool else -1
+            i = index.get(int(other), -1)
+            if i < 0:
+                continue
+            present[i] = True
+            ids[i].append(c)
+            # The frame's first row points from geom1 to geom2; into the surface is from
+            # the tool to the surface geom.
+            normal = d.contact.frame[c, :3]
+            normals[i] = normal if g2 == other else -normal
+        return present, ids, normals
+
+    def _forces(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """(normal force per surface (m) [N], world force of the robot on them (3) [N])."""
+        mj, m, d, f6 = self._mj, self.world.model, self._data, self._f6
+        normal = np.zeros(self.m)
+        F = np.zeros(3)
+        tool = self.world.tool_geom
+        for i, contacts in enumerate(ids):
+            for c in contacts:
+                mj.mj_contactForce(m, d, c, f6)
+                # f6[:3] in the contact frame is the force on geom2 (pushing it along the
+                # frame's normal); the surface is geom2 unless the tool is.
+                world = d.contact.frame[c].reshape(3, 3).T @ f6[:3]
+                if d.contact.geom[c][1] == tool:
+                    world = -world
+                normal[i] += f6[0]
+                F += world
+        return normal, F
+
+    def _direction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
+        """(J (3 x nv), μ t̂ (3)): explicit friction per newton of total normal force.
+
+        μ t̂ is the friction on the environment, zero without friction or contact;
+        t̂ = v_t / max(‖v_t‖, v_reg) with v_t the part of ṗ = J v tangent to the present
+        contacts: the rigid plant's law (``forces.interaction_matrix``).
+        """
+        J = self._jac
+        self._mj.mj_jacSite(self.world.model, self._data, J, None, self.world.site)
+        if not (self.explicit and self.friction) or not np.any(present):
+            return J, np.zeros(3)
+        vt = tangential_velocity(normals[present], J @ self._data.qvel)
+        that = vt / max(math.sqrt(float(vt @ vt)), self.sliding_regularization)
+        return J, self.friction * that
+
+    def _solve(self, t: float, tau: np.ndarray, ids, J, F_t) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's q̈ and contact forces with qfrc_applied = τ - f̄(t) - Jᵀ F_t.
+
+        Returns:
+            (normal force per surface (m) [N], MuJoCo's world contact force of the robot on
+            the surfaces (3) [N]); q̈ is left in the data.
+        """
+        mj, m, d = self._mj, self.world.model, self._data
+        out = tau if self._dist is None else tau - self._dist(t)
+        d.qfrc_applied[:] = out - J.T @ F_t
+        mj.mj_fwdActuation(m, d)
+        mj.mj_fwdAcceleration(m, d)
+        mj.mj_fwdConstraint(m, d)
+        return self._forces(ids)
+
+    def _accelerate(self, t: float, tau: np.ndarray, ids, J, direction):
+        """q̈ and the forces with the explicit friction consistent with the normal force.
+
+        The total normal force S is affine in the friction magnitude x it is solved with,
+        S(x) = S(0) + s x (one soft contact row per surface, fixed active set), so two
+        solves give s and a third the fixed point x = S(0) / (1 - s), as the rigid plant
+        solves λ with its friction in one system. A friction lagged by one step instead
+        rings where s < -1 (46 lift-offs on kinova_plane, docs/mujoco.md); for s ≥ 1 (no
+        consistent push, a Painlevé-type case) x = S(0) is used.
+
+        Returns:
+            (normal force per surface (m) [N], world force of the robot on the surfaces,
+            friction included (3) [N]).
+        """
+        normal, F = self._solve(t, tau, ids, J, np.zeros(3))
+        S0 = float(np.sum(normal))
+        if not direction.any() or S0 <= 0.0:
+            return normal, F
+        slope = (float(np.sum(self._solve(t, tau, ids, J, S0 * direction)[0])) - S0) / S0
+        x = S0 / (1.0 - slope) if slope < 1.0 else S0
+        normal, F = self._solve(t, tau, ids, J, x * direction)
+        return normal, F + x * direction
+
+    def _step(self, tau: np.ndarray) -> None:
+        """One MuJoCo step (semi-implicit Euler) with the torque held; records events."""
+        mj, m, d = self._mj, self.world.model, self._data
+        t = float(d.time)
+        mj.mj_step1(m, d)  # position and velocity stages, collision
+        present, ids, normals = self._contacts()
+        J, direction = self._direction(present, normals)
+        F = self._accelerate(t, tau, ids, J, direction)[1]
+        mj.mj_Euler(m, d)
+        if self.force_listener is not None:
+            self.force_listener(t, F)
+        if np.any(present != self._present):
+            speeds = normals @ (J @ d.qvel)
+            for i in np.flatnonzero(present != self._present):
+                kind = TOUCH_DOWN if present[i] else LIFT_OFF
+                self.events.append(ContactEvent(
+                    time=t, kind=kind, constraint=int(i),
+                    normal_speed=float(speeds[i]) if present[i] else 0.0))
+            self._present = present
+
+    # ------------------------------------------------------------------ public
+    def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
+                substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate over [t, t + dt] with τ held constant (zero-order hold).
+
+        MuJoCo takes n = round(dt / timestep) steps of dt / n (``substeps`` is the rigid
+        plant's and is not used). Contact presence changes are recorded in :attr:`events`.
+
+        Returns:
+            (q, v) at t + dt, new arrays.
+
+        Raises:
+            InvalidInput: A shape is wrong, a value is not finite or dt ≤ 0.
+            SimulationDiverged: The state became non-finite or the contact sphere went
+                deeper than ``max_penetration`` into a surface; carries the last state.
+        """
+        t = real(t, "t [s]")
+        dt = real(dt, "dt [s]", positive=True)
+        q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
+        tau = vector(tau, "tau", self.nv)
+        n = max(1, round(dt / self.timestep))
+        self.world.model.opt.timestep = dt / n
+        self._set_state(t, q, v)
+        d = self._data
+        for _ in range(n):
+            self._step(tau)
+        qpos, qvel = np.array(d.qpos), np.array(d.qvel)
+        if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
+            raise self._diverged("the MuJoCo state became non-finite", t + dt, q, v)
+        q_new = self.world.configuration(qpos, self.nq)
+        depth = self.penetration(q_new)
+        if float(np.max(depth)) > self.max_penetration:
+            raise self._diverged(
+                f"the contact sphere is {float(np.max(depth)):.3g} m deep in surface "
+                f"{int(np.argmax(depth))} (max_penetration = {self.max_penetration:g} m)",
+                t + dt, q, v)
+        return q_new, qvel
+
+    def dynamics(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                 T: np.ndarray | None = None,
+                 active: Sequence[bool] | None = None) -> ContactDynamics:
+        """MuJoCo's forward dynamics at (q, v, τ, t); does not change the plant.
+
+        The events are left as they were.
+
+        Args:
+            t: Time [s].
+            q: Configuration (nq).
+            v: Velocity (nv).
+            tau: Joint torque (nv).
+            T: Force selection (m x 3); the reading f = T F is returned.
+            active: Not supported (MuJoCo decides the contacts): must be None.
+
+        Returns:
+            q̈, λ (the normal force per unit ‖∇φ_i‖), F, f, Φ, Φ̇, Φ̈, the present contacts
+            and a zero residual (MuJoCo imposes no Baumgarte target).
+        """
+        if active is not None:
+            raise InvalidInput("active: the MuJoCo engine decides the contacts itself; "
+                               "pass active=None")
+        t = real(t, "t [s]")
+        q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
+        tau = vector(tau, "tau", self.nv)
+        T = self._rigid.selection_matrix(T)
+        self._set_state(t, q, v)
+        mj, m, d = self._mj, self.world.model, self._data
+        mj.mj_fwdPosition(m, d)
+        mj.mj_fwdVelocity(m, d)
+        present, ids, normals = self._contacts()
+        J, direction = self._direction(present, normals)
+        normal, F = self._accelerate(t, tau, ids, J, direction)
+        a = np.array(d.qacc)
+        model, data = self.robot.model, self._pin_data
+        pin.forwardKinematics(model, data, q, v, a)
+        p = pin.updateFramePlacement(model, data, self.frame_id).translation.copy()
+        pddot = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).linear
+        pdot = J @ v
+        phi, D, w, kappa = self._geometry.evaluate(p, pdot)
+        out = ContactDynamics(a=a, lam=normal / w, F=F, f=None if T is None else T @ F,
+                              phi=np.array(phi), phi_dot=D @ pdot,
+                              phi_ddot=D @ pddot + kappa, active=present,
+                              residual=np.zeros(self.m))
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(F))):
+            raise SimulationDiverged(f"the MuJoCo dynamics are not finite at t = {t}", t,
+                                     (t, q.copy(), v.copy()))
+        return out
+
+    def penetration(self, q: np.ndarray) -> np.ndarray:
+        """Depth of the contact sphere in each surface at q (m) [m], 0 where apart.
+
+        MuJoCo's own distance (``mj_fwdPosition``'s contacts), not Φ.
+        """
+        mj, m, d = self._mj, self.world.model, self._data
+        qpos, qvel = np.array(d.qpos), np.array(d.qvel)
+        d.qpos[:] = self.world.qpos(vector(q, "q", self.nq))
+        mj.mj_fwdPosition(m, d)
+        depth = np.zeros(self.m)
+        for i, contacts in enumerate(self._contacts()[1]):
+            for c in contacts:
+                depth[i] = max(depth[i], -float(d.contact.dist[c]))
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        return depth
+
+    def project(self, q_guess: np.ndarray, coordinates: ConstraintCoordinates | None = None,
+                keep: Sequence[int] = ()) -> np.ndarray:
+        """Project a configuration onto Φ = 0: :meth:`Plant.project` of the same world."""
+        return self._rigid.project(q_guess, coordinates, keep)
+
+    def consistent_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """V with Φ̇ = 0 for every constraint: :meth:`Plant.consistent_velocity`."""
+        return self._rigid.consistent_velocity(q, v)
+
+    def _diverged(self, what: str, t: float, q, v) -> SimulationDiverged:
+        return SimulationDiverged(
+            f"MuJoCo simulation diverged at t = {t:.6g} s: {what}. Likely causes: a torque "
+            "that chatters (boundary layer too thin for the sample time), a contact "
+            "reading the controller cannot use (try plant.mujoco.friction = 'explicit'), "
+            "or a timestep too large for plant.mujoco.solref. The last finite state is "
+            "attached.", t, (t, np.array(q), np.array(v)))
+
+
+def build_mujoco_plant(spec: Mapping, robot: Robot, frame: str, surfaces: SurfaceStack,
+                       disturbance: Disturbance | None, sample_time: float, substeps: int,
+                       q0: np.ndarray) -> MujocoPlant:
+    """The MuJoCo plant of a scenario's ``[plant]`` section, checked at q0.
+
+    The default MuJoCo step is the rigid plant's substep, sample_time / substeps.
+
+    Raises:
+        InvalidInput: A bad ``[plant.mujoco]`` key or a timestep that does not divide the
+            sample time.
+        MujocoUnavailable, MujocoModelError: See :class:`MujocoPlant`.
+    """
+    options = MujocoOptions.from_spec(spec.get("mujoco"))
+    h = options.timestep or sample_time / substeps
+    n = sample_time / h
+    if abs(n - round(n)) > 1e-6 * n or round(n) < 1:
+        raise InvalidInput(f"plant.mujoco.timestep = {h:g} s must divide sample_time = "
+                           f"{sample_time:g} s into a whole number of steps")
+    return MujocoPlant(robot, frame, surfaces, float(spec["friction"]), disturbance,
+                       options=options, timestep=h,
+                       sliding_regularization=float(spec.get(
+                           "sliding_regularization", DEFAULT_SLIDING_REGULARIZATION)),
+                       check_at=q0)
+
+
+def cost_per_sample(plant, experiment, samples: int = 100, repeats: int = 5) -> float:
+    """Median wall time of one ``plant.advance`` over a control sample [µs].
+
+    Any plant with the rigid plant's ``advance`` and ``reset``: from the experiment's start
+    with the controller's first torque held, ``repeats`` blocks of ``samples`` samples.
+    """
+    sc = experiment.scenario
+    ctrl = experiment.controller
+    ctrl.reset()
+    tau = ctrl.step(0.0, experiment.q0, experiment.v0, experiment.f0)
+    times = []
+    for _ in range(repeats):
+        plant.reset()
+        q, v = experiment.q0.copy(), experiment.v0.copy()
+        start = time.perf_counter()
+        for k in range(samples):
+            q, v = plant.advance(k * sc.sample_time, q, v, tau, sc.sample_time, sc.substeps)
+        times.append((time.perf_counter() - start) / samples * 1e6)
+    return statistics.median(times)
