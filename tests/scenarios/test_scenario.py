@@ -48,7 +48,7 @@ def test_overrides():
     ("controller.boundary_layer=0", "boundary_layer must be positive"),
     ("controller.Kp=[-1.0]", "controller.Kp must be positive"),
     ("controller.bounds.gamma=-1", "non-negative"),
-    ("substeps=0", "substeps must be at least 1"),
+    ("substeps=0", "substeps must be between 1 and 1000"),
     ("plant.unilateral=3", "expected a boolean"),
     ("controller.Ks=[1, \"a\"]", "controller.Ks: expected"),
     ("uncertainty.friction=[0.3, 0.1]", "lo <= hi"),
