@@ -8,8 +8,6 @@ helpers explain a torque that came out non-finite.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..exceptions import InvalidInput, SingularJacobian
@@ -20,6 +18,8 @@ MAX_MAGNITUDE = 1e12
 or sensor, small enough that ∫e_f dt and the torque stay finite."""
 
 _MAX_SQUARED = MAX_MAGNITUDE ** 2
+_ARRAY = np.ndarray
+_F64 = np.dtype(np.float64)
 
 
 class StepInputs:
@@ -33,6 +33,7 @@ class StepInputs:
 
     def __init__(self, nq: int, nv: int, m: int):
         self.nq, self.nv, self.m = nq, nv, m
+        self._shapes = ((nq,), (nv,), (m,))
         self._names = (f"q (nq = {nq})", f"v (nv = {nv})", f"the force reading f (m = {m})")
 
     def __call__(self, t, q, v, f, last_t: float | None):
@@ -49,27 +50,33 @@ class StepInputs:
             InvalidInput: A wrong type, shape or length; a non-finite entry; an entry
                 above :data:`MAX_MAGNITUDE`; t before the last sample.
         """
-        if type(t) is not float or not math.isfinite(t):
-            t = real(t, "t [s]")
+        sq, sv, sf = self._shapes
+        if (type(t) is float and type(q) is _ARRAY and type(v) is _ARRAY and type(f) is _ARRAY
+                and q.dtype is _F64 and v.dtype is _F64 and f.dtype is _F64
+                and q.shape == sq and v.shape == sv and f.shape == sf
+                and t - t == 0.0 and (last_t is None or t >= last_t)
+                and q.dot(q) + v.dot(v) + f.dot(f) <= _MAX_SQUARED):
+            return t, q, v, f  # the common case: NaN, inf and overflow fail the last test
+        return self._checked(t, q, v, f, last_t)
+
+    def _checked(self, t, q, v, f, last_t):
+        """The same checks one by one, naming what is wrong."""
+        t = real(t, "t [s]")
         if last_t is not None and t < last_t:
             raise InvalidInput(f"t = {t!r} s is before the last sample t = {last_t!r} s: "
                                "samples must not go back in time (reset() starts over)")
         if self.m == 1 and np.ndim(f) == 0 and not isinstance(f, str | bytes):
             f = [f]
-        return (t, self._vector(q, 0, self.nq), self._vector(v, 1, self.nv),
-                self._vector(f, 2, self.m))
-
-    def _vector(self, x, which: int, n: int) -> np.ndarray:
-        if (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,)
-                and float(x @ x) <= _MAX_SQUARED):  # NaN and inf fail the comparison
-            return x
-        x = vector(x, self._names[which], n)
-        big = np.abs(x) > MAX_MAGNITUDE
-        if big.any():
-            raise InvalidInput(f"{self._names[which]} has an entry of magnitude "
-                               f"{float(np.max(np.abs(x))):.3g} > {MAX_MAGNITUDE:g}, got "
-                               f"{x.tolist()}: a sensor fault or a diverged simulation")
-        return x
+        out = [t]
+        for which, x in enumerate((q, v, f)):
+            x = vector(x, self._names[which], self._shapes[which][0])
+            if np.any(np.abs(x) > MAX_MAGNITUDE):
+                raise InvalidInput(f"{self._names[which]} has an entry of magnitude "
+                                   f"{float(np.max(np.abs(x))):.3g} > {MAX_MAGNITUDE:g}, "
+                                   f"got {x.tolist()}: a sensor fault or a diverged "
+                                   "simulation")
+            out.append(x)
+        return tuple(out)
 
 
 def raise_bad_state(nq: int, nv: int, q, v, err: Exception | None = None) -> None:

@@ -317,9 +317,12 @@ class Plant:
             SimulationDiverged: The state became non-finite or an active |φ_i| exceeded
                 ``max_residual``; carries the time and the last finite state.
         """
-        t = real(t, "t [s]")
-        dt = real(dt, "dt [s]", positive=True)
-        substeps = integer(substeps, "substeps", minimum=1)
+        if not (type(t) is float and t - t == 0.0):  # the checks below name what is wrong
+            t = real(t, "t [s]")
+        if not (type(dt) is float and dt > 0.0 and dt - dt == 0.0):
+            dt = real(dt, "dt [s]", positive=True)
+        if not (type(substeps) is int and substeps >= 1):
+            substeps = integer(substeps, "substeps", minimum=1)
         engine = self._engine
         if not engine.checks_state:
             q, v = self._state(q, v)
