@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..control.baselines import build_scenario_controller
 from ..control.bounds import (
     BOUND_NAMES,
     BoundsReport,
@@ -625,6 +626,6 @@ def build_experiment(scenario: Scenario) -> Experiment:
     else:
         used = configured
     with _context("controller"):
-        experiment.controller = VscController(coords_hat, selection, gains, used, position,
-                                              force, kind=ctrl["kind"])
+        experiment.controller = build_scenario_controller(ctrl, coords_hat, selection, gains,
+                                                          used, position, force, q0)
     return experiment

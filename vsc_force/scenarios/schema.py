@@ -104,6 +104,8 @@ SCHEMA: dict[str, Any] = {
         "Ks": NUMBER_OR_NUMBERS,
         "eps1": NUMBER,
         "boundary_layer": NUMBER,
+        "osc": _Table("osc_force gain"),              # vsc_force.control.osc_force
+        "impedance": _Table("impedance gain"),        # vsc_force.control.impedance
         "bounds": {
             "delta_M": NUMBER, "delta_C": NUMBER, "delta_g": NUMBER, "delta_B": NUMBER,
             "delta_F": NUMBER, "gamma": NUMBER,
