@@ -440,6 +440,17 @@ class Scenario:
         out.overrides = self.overrides + out.overrides
         return out
 
+    def nominal_world(self) -> Scenario:
+        """A copy whose plant is the controller's estimate: no uncertainty, no friction,
+        no disturbance (the world the baselines are tuned on, docs/comparison.md)."""
+        data = copy.deepcopy(self.data)
+        plant, ctrl = data["plant"], data["controller"]
+        for key in ("surfaces", "link_masses", "link_mass_scale", "payload", "payload_frame"):
+            plant[key] = copy.deepcopy(ctrl[key])
+        plant.update(friction=0.0, disturbance={"kind": "none"})
+        data["uncertainty"] = {}
+        return Scenario(data=data, source=self.source, overrides=[*self.overrides, "nominal"])
+
 
 def _check_ranges(data: Mapping) -> None:
     def positive(key, value, strict=True):
