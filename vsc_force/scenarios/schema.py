@@ -441,8 +441,11 @@ class Scenario:
         return out
 
     def nominal_world(self) -> Scenario:
-        """A copy whose plant is the controller's estimate: no uncertainty, no friction,
-        no disturbance (the world the baselines are tuned on, docs/comparison.md)."""
+        """A copy whose plant is the controller's estimate (the tuning world).
+
+        No uncertainty, no friction, no disturbance: the world the baselines are tuned on
+        (docs/comparison.md).
+        """
         data = copy.deepcopy(self.data)
         plant, ctrl = data["plant"], data["controller"]
         for key in ("surfaces", "link_masses", "link_mass_scale", "payload", "payload_frame"):
