@@ -190,7 +190,7 @@ def test_bad_gains_are_one_line_errors(capsys, override, words):
     for word in words:
         assert word in str(err.value)
     code = main(["run", "ums2_paper", "--set", f"controller.kind={kind}", "--set", override,
-                 "--duration", "0.01", "--quiet", "--out", "/tmp/never-written"])
+                 "--set", "duration=0.01", "--quiet", "--out", "/tmp/never-written"])
     out = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in out
 
