@@ -8,7 +8,8 @@ The search, per scenario and per kind (``osc_force``, ``impedance``), on the nom
 (``Scenario.nominal_world``: plant = the controller's estimate, no friction, no
 disturbance), over the first ``--duration`` seconds: the bandwidth ω of the default rule
 (docs/comparison.md) scaled by c ∈ {1, 2, 4, 8} (c = 0.5 never won in a first search;
-osc_force: motion ω and force k_I together; impedance: every axis). Cost = rms e_p / 1 mm + rms e_f / (2 % of the mean
+osc_force: motion ω and force k_I together; impedance: every axis).
+Cost = rms e_p / 1 mm + rms e_f / (2 % of the mean
 f_d); a diverged run costs infinity; among costs within 1 % of the best the lowest c is
 kept (lower gains, less torque). Writes ``tuned_gains.json`` next to this file (read by
 ``compare.py``) and prints the Markdown table of docs/comparison.md.
