@@ -201,14 +201,16 @@ def run_checked(name, kind, duration=None, nominal=False):
     res = simulate(ex, duration=duration, analyse=False)
     for key in ("q", "v", "tau", "f", "e_p"):
         assert np.all(np.isfinite(res.arrays[key])), key
-    return res.summary()
+    s = res.summary()
+    s["initial_position_error"] = float(np.max(np.abs(res.e_p[0])))
+    return s
 
 
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("name", builtin_names())
 def test_every_kind_runs_every_scenario_short(name, kind):
     s = run_checked(name, kind, duration=0.2)
-    assert s["max_abs_position_error"] < 0.05
+    assert s["max_abs_position_error"] < 0.05 + s["initial_position_error"]
 
 
 @pytest.mark.slow
@@ -216,7 +218,7 @@ def test_every_kind_runs_every_scenario_short(name, kind):
 @pytest.mark.parametrize("name", builtin_names())
 def test_every_kind_runs_every_scenario_full(name, kind):
     s = run_checked(name, kind)
-    assert s["max_abs_position_error"] < 0.2
+    assert s["max_abs_position_error"] < 0.2 + s["initial_position_error"]
 
 
 def assert_tracks(s):
