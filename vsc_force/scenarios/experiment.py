@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..control.baselines import build_scenario_controller
 from ..control.bounds import (
     BOUND_NAMES,
     BoundsReport,
@@ -456,7 +457,7 @@ def build_experiment(scenario: Scenario) -> Experiment:
     else:
         used = configured
     with key_context("controller"):
-        experiment.controller = VscController(coords_hat, selection, gains, used, position,
-                                              force, kind=ctrl["kind"])
+        experiment.controller = build_scenario_controller(ctrl, coords_hat, selection, gains,
+                                                          used, position, force, q0)
     experiment.realism = build_realism(experiment)
     return experiment

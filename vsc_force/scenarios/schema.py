@@ -114,6 +114,8 @@ SCHEMA: dict[str, Any] = {
         "eps1": NUMBER,
         "boundary_layer": NUMBER,
         "force_input": _Table("force input"),
+        "osc": _Table("osc_force gain"),              # vsc_force.control.osc_force
+        "impedance": _Table("impedance gain"),        # vsc_force.control.impedance
         "bounds": {
             "delta_M": NUMBER, "delta_C": NUMBER, "delta_g": NUMBER, "delta_B": NUMBER,
             "delta_F": NUMBER, "gamma": NUMBER,
@@ -483,6 +485,20 @@ class Scenario:
         out = Scenario.from_dict(copy.deepcopy(self.data), self.source, overrides)
         out.overrides = self.overrides + out.overrides
         return out
+
+    def nominal_world(self) -> Scenario:
+        """A copy whose plant is the controller's estimate (the tuning world).
+
+        No uncertainty, no friction, no disturbance: the world the baselines are tuned on
+        (docs/comparison.md).
+        """
+        data = copy.deepcopy(self.data)
+        plant, ctrl = data["plant"], data["controller"]
+        for key in ("surfaces", "link_masses", "link_mass_scale", "payload", "payload_frame"):
+            plant[key] = copy.deepcopy(ctrl[key])
+        plant.update(friction=0.0, disturbance={"kind": "none"})
+        data["uncertainty"] = {}
+        return Scenario(data=data, source=self.source, overrides=[*self.overrides, "nominal"])
 
 
 def _check_ranges(data: Mapping) -> None:
