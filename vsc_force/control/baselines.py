@@ -21,6 +21,7 @@ from ..model.coordinates import ConstraintCoordinates, CoordinateState, JointCoo
 from ..model.forces import ForceSelection
 from ..model.trajectories import Trajectory
 from ..validation import real, vector
+from . import law
 from .bounds import RobustBounds
 from .controller import CONTROLLER_KINDS, ControllerLog, Gains, VscController
 
@@ -132,13 +133,18 @@ class BaselineController(VscController):
         self.jit_reason = f"{self.KIND} has no compiled step"
         self.rows = split_rows(coordinates)
 
-    def _numpy_step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    def _numpy_step(self, t: float, dt: float, q: np.ndarray, v: np.ndarray,
+                    f: np.ndarray) -> np.ndarray:
+        m, g = self.m, self.gains
         state = self.coordinates.evaluate(q, v, check=False)
-        r_p, r_pd, e_p, e_f, f_d, s, _, _ = self._errors(t, state, f)
-        self._log = ControllerLog(r_p=r_p, r_pd=r_pd, e_p=e_p, e_f=e_f, f_d=f_d, s=s,
-                                  phi_hat=state.r[: self.m].copy())
-        _, dr_pd, ddr_pd = self.position_trajectory(t)
-        return self.torque(state, e_p, state.r_dot[self.m:] - dr_pd, ddr_pd, e_f, f_d)
+        r_pd, dr_pd, ddr_pd = self.position_trajectory(t)
+        f_d = self.force_trajectory(t)[0]
+        err = law.errors(g.Kf, g.Kp, state.r[m:], state.r_dot[m:], f, r_pd, dr_pd, ddr_pd,
+                         f_d, self._integral, dt, self._last_e_f)  # Eqs. 19, 21 (one copy)
+        self._integral, self._last_e_f = err.integral, err.e_f
+        self._log = ControllerLog(r_p=state.r[m:], r_pd=r_pd, e_p=err.e_p, e_f=err.e_f,
+                                  f_d=f_d, s=err.s, phi_hat=state.r[:m].copy())
+        return self.torque(state, err.e_p, err.de_p, ddr_pd, err.e_f, f_d)
 
     def torque(self, state: CoordinateState, e_p: np.ndarray, de_p: np.ndarray,
                ddr_pd: np.ndarray, e_f: np.ndarray, f_d: np.ndarray) -> np.ndarray:
