@@ -208,6 +208,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=7, help="repeated runs per robot")
     p.set_defaults(func=_cmd_bench)
+
+    from .campaigns.cli import add_parser as add_sweep
+
+    add_sweep(sub)
     return parser
 
 

@@ -527,15 +527,18 @@ def _world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate]
     return worlds
 
 
-def build_experiment(scenario: Scenario) -> Experiment:
+def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Experiment:
     """Build all the objects of a scenario.
+
+    ``base_robot`` is the robot ``[robot]`` loads, when the caller has it already (a
+    campaign loads it once per worker); the result is the same as without it.
 
     Raises:
         ScenarioError: Any invalid entry, with its key path.
         AssumptionViolated: γ ≥ 1 (Eq. 20).
     """
     data = scenario.data
-    base = _load_base_robot(data)
+    base = _load_base_robot(data) if base_robot is None else base_robot
     frame = data["robot"]["contact_frame"]
     with _context("robot.contact_frame"):
         base.frame_id(frame)

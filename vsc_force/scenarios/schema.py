@@ -126,6 +126,10 @@ SCHEMA: dict[str, Any] = {
         "max_condition": NUMBER,
         "warn_condition": NUMBER,
     },
+    "acceptance": {  # pass/fail of one run in a campaign (vsc-force sweep)
+        "max_position_error": NUMBER, "max_rms_force_error_ratio": NUMBER,
+        "contact_kept": BOOL,
+    },
 }
 
 DEFAULTS: dict[str, Any] = {
@@ -149,6 +153,8 @@ DEFAULTS: dict[str, Any] = {
     "uncertainty": {},
     "analysis": {"time_samples": 41, "max_world_samples": 256, "max_condition": 1e8,
                  "warn_condition": 1e3},
+    "acceptance": {"max_position_error": 2e-3, "max_rms_force_error_ratio": 0.05,
+                   "contact_kept": True},
 }
 
 REQUIRED = ("robot.model", "plant.surfaces", "controller.surfaces", "controller.Kf",
@@ -471,6 +477,8 @@ def _check_ranges(data: Mapping) -> None:
     if bounds:
         for key, value in bounds.items():
             positive(f"controller.bounds.{key}", value, strict=False)
+    for key in ("max_position_error", "max_rms_force_error_ratio"):
+        positive(f"acceptance.{key}", data["acceptance"][key])
     analysis = data["analysis"]
     positive("analysis.warn_condition", analysis["warn_condition"])
     if analysis["time_samples"] < 2:

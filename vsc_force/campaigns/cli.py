@@ -1,0 +1,72 @@
+"""The ``vsc-force sweep`` subcommand: a robustness campaign from the command line."""
+
+from __future__ import annotations
+
+import argparse
+
+from .campaign import DEFAULT_TIMEOUT, sweep
+from .sampling import METHODS
+
+
+def _print_report(campaign) -> None:
+    s = campaign.summary
+    lo, hi = s["pass_rate_interval_95"]
+    rate = "n/a" if s["pass_rate"] is None else f"{s['pass_rate']:.1%}"
+    cert = s["certificate"]
+    lines = [
+        f"campaign {s['scenario']}: {s['runs']} of {s['samples']} worlds "
+        f"({s['method']}, seed {s['seed']}) on {s['executor']}, {s['wall_time']:.1f} s",
+        f"  pass rate {rate} ({s['passed']}/{s['runs']}), 95 % interval "
+        f"[{lo:.1%}, {hi:.1%}]; statuses {s['statuses']}; contact lost {s['contact_lost']}",
+        f"  Theorem 2: {'holds' if cert['theorem2_holds'] else 'not certified'} "
+        f"(c6 = {cert['c6']:.4g})",
+    ]
+    if s["worst"]:
+        w = s["worst"][0]
+        lines.append(f"  worst sample #{w['index']} ({w['status']}, badness "
+                     f"{w['badness'] if w['badness'] is None else round(w['badness'], 4)}):")
+        lines.append(f"    {w['replay']}")
+    if "search" in s:
+        w = s["search"]["worst"]
+        lines.append(f"  search ({s['search']['evaluations']} runs): worst world "
+                     f"{w['tag']} #{w['index']}, badness {w['badness']}:")
+        lines.append(f"    {w['replay']}")
+    lines.append(f"wrote {campaign.out}/summary.json and the runs table in {campaign.out}")
+    print("\n".join(lines))
+
+
+def _cmd_sweep(args) -> int:
+    campaign = sweep(args.scenario, args.samples, workers=args.workers,
+                     scheduler=args.scheduler, seed=args.seed, out=args.out,
+                     overrides=args.set or [], search=args.search, resume=args.resume,
+                     method=args.method, timeout=args.timeout,
+                     search_budget=args.search_budget, figures=not args.no_figures,
+                     progress=not args.quiet)
+    _print_report(campaign)
+    return 0
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Add ``sweep`` to the ``vsc-force`` subcommands."""
+    p = sub.add_parser("sweep", help="robustness campaign over the [uncertainty] box "
+                                     "(local process pool or a Dask cluster)")
+    p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    p.add_argument("--samples", type=int, required=True, metavar="N", help="worlds to run")
+    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler, e.g. tcp://host:8786 (extra 'cluster')")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--out", metavar="DIR", help="campaign folder (default campaigns/NAME)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key for every run; repeatable")
+    p.add_argument("--search", action="store_true",
+                   help="then search the box for the worst world (differential evolution)")
+    p.add_argument("--search-budget", type=int, metavar="RUNS", help="runs the search may make")
+    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
+    p.add_argument("--method", choices=METHODS, default="sobol", help="sampling design")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                   help=f"wall-time limit per run (default {DEFAULT_TIMEOUT:g})")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+    return p
