@@ -104,9 +104,9 @@ def test_acceptance_section_defaults_and_checks():
     sc = Scenario.load("ums2_paper", ["acceptance.max_position_error=0.001",
                                       "acceptance.contact_kept=false"])
     assert Acceptance.of(sc.data) == Acceptance(1e-3, 0.05, False)
-    with pytest.raises(ScenarioError, match="acceptance.max_position_error must be positive"):
+    with pytest.raises(ScenarioError, match=r"acceptance\.max_position_error must be positive"):
         Scenario.load("ums2_paper", ["acceptance.max_position_error=-1.0"])
-    with pytest.raises(ScenarioError, match="unknown key 'acceptance.max_error'"):
+    with pytest.raises(ScenarioError, match=r"unknown key 'acceptance\.max_error'"):
         Scenario.load("ums2_paper", ["acceptance.max_error=1.0"])
 
 

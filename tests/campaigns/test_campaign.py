@@ -1,0 +1,182 @@
+"""Campaigns end to end: the process pool and a Dask cluster give the same table, a killed
+worker or campaign loses no finished run, a replay reproduces a run, the search finds a
+world at least as bad as every sample."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import psutil
+import pytest
+
+from vsc_force.campaigns import sweep
+from vsc_force.campaigns.runner import RunTask, ScenarioSource, metrics_of, run_task
+from vsc_force.campaigns.summary import Acceptance, badness
+from vsc_force.cli import main
+
+ACC = Acceptance()
+SHORT = {"n": 4, "duration": "0.2"}
+LONG = {"n": 16, "duration": "0.2"}
+SIZES = [pytest.param(SHORT, id="4-worlds"),
+         pytest.param(LONG, id="16-worlds", marks=pytest.mark.slow)]
+_REFERENCE: dict = {}
+
+
+def _table(rows) -> list[str]:
+    """The rows without what depends on the machine (wall time, worker), comparable."""
+    out = []
+    for r in sorted(rows, key=lambda r: (r["tag"], r["index"])):
+        r = {k: v for k, v in r.items() if k not in ("wall_time", "worker")}
+        out.append(json.dumps(r, sort_keys=True))
+    return out
+
+
+def reference(size, tmp_path_factory):
+    """The pool campaign of a size (with a short search), run once per session."""
+    key = size["n"]
+    if key not in _REFERENCE:
+        out = tmp_path_factory.mktemp(f"pool{key}")
+        _REFERENCE[key] = sweep("ums2_paper", size["n"], workers=2, seed=3, out=out,
+                                overrides=[f"duration={size['duration']}"], search=True,
+                                search_budget=8, progress=False, figures=(key == 4))
+    return _REFERENCE[key]
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_pool_and_dask_cluster_give_identical_tables(size, dask_cluster, tmp_path,
+                                                     tmp_path_factory):
+    pool = reference(size, tmp_path_factory)
+    dask = sweep("ums2_paper", size["n"], scheduler=dask_cluster, seed=3, out=tmp_path,
+                 overrides=[f"duration={size['duration']}"], progress=False, figures=False)
+    assert len(pool.rows) == len(dask.rows) == size["n"]
+    assert _table(pool.rows) == _table(dask.rows)
+    assert all(r["status"] == "ok" for r in dask.rows)
+    workers = {r["worker"] for r in dask.rows}
+    assert len(workers) == 2 or size["n"] < 8  # both workers took part in the long one
+    assert dask.summary["executor"].startswith("Dask cluster")
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_replaying_the_worst_run_reproduces_its_metrics(size, tmp_path, tmp_path_factory,
+                                                        capsys):
+    campaign = reference(size, tmp_path_factory)
+    worst = campaign.summary["worst"][0]
+    row = next(r for r in campaign.rows if r["index"] == worst["index"])
+    argv = shlex.split(worst["replay"])
+    assert argv[:3] == ["vsc-force", "run", "ums2_paper"]
+    assert main([*argv[1:], "--out", str(tmp_path), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    with np.load(tmp_path / "result.npz") as npz:
+        tau = npz["tau"]
+    from vsc_force.model.robot import Robot
+
+    robot = Robot.load("ums2", gravity=[0.0, -9.8, 0.0])
+    replayed = metrics_of(summary, tau, robot)
+    for key, value in replayed.items():
+        assert value == row[key] or (math.isnan(value) and math.isnan(row[key])), key
+    assert campaign.summary["pass_rate_interval_95"][0] <= campaign.summary["pass_rate"]
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_search_finds_a_world_at_least_as_bad_as_every_sample(size, tmp_path_factory):
+    campaign = reference(size, tmp_path_factory)
+    found = campaign.search.worst
+    worst_sample = max(badness(r, ACC) for r in campaign.rows)
+    assert badness(found, ACC) >= worst_sample
+    # The world found is that bad when run again from scratch, here, in this process.
+    task = RunTask(ScenarioSource.of("ums2_paper"),
+                   tuple(campaign.summary["base_overrides"]), 0, "check",
+                   tuple(found["values"]), tuple(found["overrides"]))
+    again = run_task(task)
+    assert badness(again, ACC) == badness(found, ACC)
+    assert campaign.summary["search"]["certificate"]["theorem2_holds"] is False
+    assert campaign.summary["search"]["worst"]["replay"].startswith("vsc-force run ums2_paper")
+
+
+def _sweep_process(env, out, n, extra=()):
+    argv = [sys.executable, "-m", "vsc_force.cli", "sweep", "ums2_paper", "--samples",
+            str(n), "--workers", "2", "--seed", "3", "--out", str(out), "--set",
+            "duration=0.2", "--quiet", "--no-figures", *extra]
+    return subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def _wait_for_parts(proc, parts, k, timeout=600):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if parts.is_dir() and len(list(parts.glob("sample-*.json"))) >= k:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError("the campaign made no progress")
+
+
+def _snapshot(parts):
+    return {p.name: p.read_bytes() for p in parts.glob("sample-*.json")}
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_a_killed_worker_loses_no_finished_run(size, tmp_path, child_env):
+    n = max(size["n"], 6)
+    proc = _sweep_process(child_env, tmp_path, n)
+    try:
+        _wait_for_parts(proc, tmp_path / "parts", 1)
+        before = _snapshot(tmp_path / "parts")
+        workers = [c for c in psutil.Process(proc.pid).children()
+                   if "resource_tracker" not in " ".join(c.cmdline())]
+        assert workers
+        os.kill(workers[0].pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, err
+    after = _snapshot(tmp_path / "parts")
+    assert all(after[name] == data for name, data in before.items())
+    assert len(after) == n
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["runs"] == n and summary["missing"] == 0
+    if n == size["n"] and size["n"] in _REFERENCE:
+        assert _table(json.loads(after[k]) for k in after) == \
+            _table(_REFERENCE[size["n"]].rows)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_a_killed_campaign_resumes_where_it_stopped(size, tmp_path, child_env):
+    n = max(size["n"], 6)
+    proc = _sweep_process(child_env, tmp_path, n)
+    try:
+        _wait_for_parts(proc, tmp_path / "parts", 2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its workers, at once
+        proc.communicate()
+    before = _snapshot(tmp_path / "parts")
+    assert len(before) >= 2 and all(json.loads(v)["status"] for v in before.values())
+    assert not list((tmp_path / "parts").glob("sample-*.tmp"))
+    resumed = sweep("ums2_paper", n, workers=2, seed=3, out=tmp_path, resume=True,
+                    overrides=["duration=0.2"], progress=False, figures=False)
+    assert resumed.summary["runs_this_session"] == n - len(before)
+    after = _snapshot(tmp_path / "parts")
+    assert len(after) == n and all(after[k] == v for k, v in before.items())
+    fresh = sweep("ums2_paper", n, workers=1, seed=3, out=tmp_path / "fresh",
+                  overrides=["duration=0.2"], progress=False, figures=False)
+    assert _table(resumed.rows) == _table(fresh.rows)
+
+
+def test_a_failed_or_slow_run_is_a_row_not_an_exception():
+    source = ScenarioSource.of("ums2_paper")
+    bad = run_task(RunTask(source, ("duration=0.05",), 0, "sample", (0.0,),
+                           ("plant.surfaces.0.normal=[0.0, 0.0, 0.0]",)))
+    assert bad["status"] == "error" and "normal" in bad["message"]
+    assert math.isnan(bad["max_position_error"])
+    slow = run_task(RunTask(source, ("duration=0.05",), 1, "sample", (), (), timeout=1e-6))
+    assert slow["status"] == "timeout" and "timeout" in slow["message"]
+    assert badness(bad, ACC) == badness(slow, ACC) == math.inf
