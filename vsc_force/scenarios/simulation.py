@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import SimulationDiverged
 from .experiment import Experiment
@@ -56,61 +57,67 @@ def simulate(experiment: Experiment, duration: float | None = None,
     plant, ctrl = experiment.plant, experiment.controller
     robot, coords = experiment.robot, experiment.coordinates
     m, nv, nq = experiment.m, robot.nv, robot.nq
-    frame_id = coords.frame_id
     surfaces_hat = ctrl.coordinates.surfaces
     selection = experiment.force_selection
-
+    # The loop keeps only what it must (state, torque, reading, the plant's and the
+    # controller's outputs); everything derived is formed after it, over all samples.
+    model, data, frame_id = robot.model, robot.model.createData(), coords.frame_id
+    kinematics, placement = pin.forwardKinematics, pin.updateFramePlacement
+    jacobian, selection_matrix = surfaces_hat.jacobian, selection.matrix
+    advance, dynamics, step = plant.advance, plant.dynamics, ctrl.step
     rec = {
-        "t": np.empty(n), "q": np.empty((n, nq)), "v": np.empty((n, nv)),
-        "tau": np.empty((n, nv)), "f": np.empty((n, m)), "f_d": np.empty((n, m)),
-        "r_p": np.empty((n, nv - m)), "r_pd": np.empty((n, nv - m)),
-        "e_p": np.empty((n, nv - m)), "e_f": np.empty((n, m)), "s": np.empty((n, nv)),
-        "phi": np.empty((n, m)), "lam": np.empty((n, m)), "p": np.empty((n, 3)),
-        "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)), "eps": np.empty(n),
-        "f_d_world": np.empty((n, 3)), "active": np.empty((n, m), dtype=bool),
+        "q": np.empty((n, nq)), "v": np.empty((n, nv)), "tau": np.empty((n, nv)),
+        "f": np.empty((n, m)), "f_d": np.empty((n, m)), "r_p": np.empty((n, nv - m)),
+        "r_pd": np.empty((n, nv - m)), "e_p": np.empty((n, nv - m)), "e_f": np.empty((n, m)),
+        "s": np.empty((n, nv)), "phi": np.empty((n, m)), "lam": np.empty((n, m)),
+        "p": np.empty((n, 3)), "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)),
+        "eps": np.empty(n), "active": np.empty((n, m), dtype=bool),
     }
+    D_hats, Ts_ = np.empty((n, m, 3)), np.empty((n, m, 3))
+    q_, v_, tau_, f_, fd_, rp_, rpd_, ep_, ef_, s_ = (rec[k] for k in (
+        "q", "v", "tau", "f", "f_d", "r_p", "r_pd", "e_p", "e_f", "s"))
+    phi_, lam_, p_, F_, phihat_, eps_, active_ = (rec[k] for k in (
+        "phi", "lam", "p", "F", "phi_hat", "eps", "active"))
     plant.reset()
     ctrl.reset()
     q, v = experiment.q0.copy(), experiment.v0.copy()
-    tau_prev = None
+    tau = None
     wall = time.perf_counter()
     every = max(1, n // 50)
     for k in range(n):
         t = k * Ts
-        p = robot.frame_position(q, frame_id)
-        D_hat = surfaces_hat.jacobian(p)
-        T = selection.matrix(D_hat)
-        if tau_prev is None:
+        kinematics(model, data, q)
+        p = placement(model, data, frame_id).translation
+        D_hat = jacobian(p)
+        T = selection_matrix(D_hat)
+        if tau is None:
             f = np.asarray(experiment.f0, dtype=float)
         else:
-            dyn = plant.dynamics(t, q, v, tau_prev)
+            dyn = dynamics(t, q, v, tau)
             f = T @ dyn.F
-        tau = ctrl.step(t, q, v, f)
+        tau = step(t, q, v, f)
         if not np.all(np.isfinite(tau)):
             raise SimulationDiverged(
                 f"the controller returned a non-finite torque at t = {t:.6g} s; J^_q may be "
                 "singular there (check the estimated surfaces and Psi) or the state diverged",
                 t, (t, q.copy(), v.copy()))
-        dyn = plant.dynamics(t, q, v, tau) if tau_prev is None else dyn
+        if k == 0:
+            dyn = dynamics(t, q, v, tau)
         log = ctrl.log
-        rec["t"][k] = t
-        rec["q"][k], rec["v"][k], rec["tau"][k] = q, v, tau
-        rec["f"][k], rec["f_d"][k] = f, log.f_d
-        rec["r_p"][k], rec["r_pd"][k], rec["e_p"][k] = log.r_p, log.r_pd, log.e_p
-        rec["e_f"][k], rec["s"][k] = log.e_f, log.s
-        rec["phi"][k], rec["lam"][k] = dyn.phi, dyn.lam
-        rec["active"][k] = dyn.active
-        rec["p"][k], rec["F"][k] = p, dyn.F
-        rec["phi_hat"][k], rec["eps"][k] = log.phi_hat, log.eps
-        # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
-        Dt = D_hat.T
-        rec["f_d_world"][k] = Dt @ np.linalg.solve(T @ Dt, log.f_d)
+        q_[k], v_[k], tau_[k], f_[k], p_[k] = q, v, tau, f, p
+        fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = log.f_d, log.r_p, log.r_pd, log.e_p, log.e_f
+        s_[k], phihat_[k], eps_[k] = log.s, log.phi_hat, log.eps
+        phi_[k], lam_[k], active_[k], F_[k] = dyn.phi, dyn.lam, dyn.active, dyn.F
+        D_hats[k], Ts_[k] = D_hat, T
         if progress is not None and k % every == 0:
             progress(t, duration)
         if k == n - 1:
             break
-        q, v = plant.advance(t, q, v, tau, Ts, substeps)
-        tau_prev = tau
+        q, v = advance(t, q, v, tau, Ts, substeps)
+    rec["t"] = np.arange(n) * Ts
+    # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
+    Dt = np.swapaxes(D_hats, 1, 2)
+    rec["f_d_world"] = (Dt @ np.linalg.solve(Ts_ @ Dt, rec["f_d"][:, :, None]))[:, :, 0]
     wall = time.perf_counter() - wall
     if progress is not None:
         progress(duration, duration)
