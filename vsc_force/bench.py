@@ -20,7 +20,8 @@ is the median of the per-round ratios of two quantities timed in the same round:
   convention the plant uses, on the same states);
 - ``rtf``: simulated seconds per wall second of the robot's scenario run (``simulate``
   without the viewer and without the a-priori analysis), over its whole duration or its
-  first ``rtf_duration`` seconds.
+  first ``rtf_duration`` seconds; ``loop_ratio`` = wall time per simulated sample of
+  that run ÷ (step_us + plant_us), the closed loop's cost beyond its two parts.
 
 Robots: the arms run their built-in scenarios (``ums2_paper``, ``ur5_sphere``,
 ``panda_tilted_plane``, ``kinova_plane``); ``chainN`` is a generated serial chain of N
@@ -397,7 +398,8 @@ class BenchResult:
                 "robots": self.rows}
 
 
-ROW_KEYS = ("robot", "nv", "floor_us", "step_us", "ratio", "plant_us", "plant_ratio", "rtf")
+ROW_KEYS = ("robot", "nv", "floor_us", "step_us", "ratio", "plant_us", "plant_ratio", "rtf",
+            "loop_ratio")
 """The keys every robot's row has (``--json``); extras follow."""
 
 
@@ -489,7 +491,8 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
             except VscForceError as err:
                 rtf_note[c.robot] = f"rtf run failed: {' '.join(str(err).split())[:120]}"
                 continue
-            rtf[c.robot].append(duration / result.info["wall_time"])
+            wall = result.info["wall_time"]
+            rtf[c.robot].append((duration / wall, 1e6 * wall / len(result.arrays["t"])))
         if progress is not None:
             progress(f"real-time factor round {r + 1}/{rtf_repeats}")
     return [_row(c, samples, rtf, rtf_note, repeats, rtf_duration) for c in cases]
@@ -532,7 +535,8 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
         "ratio": ratio("step", "floor", key="ratio"),
         "plant_us": med["plant"],
         "plant_ratio": ratio("plant", "aba", aba_calls, key="plant_ratio"),
-        "rtf": statistics.median(rtf[c.robot]) if rtf.get(c.robot) else None,
+        "rtf": statistics.median(x for x, _ in rtf[c.robot]) if rtf.get(c.robot) else None,
+        **_loop(rtf.get(c.robot), med["step"], med["plant"]),
         "floor_min_us": med["floor_min"],
         "ratio_min": ratio("step", "floor_min", key="ratio_min"),
         "step_numpy_us": med["step_numpy"], "aba_us": med["aba"],
@@ -543,6 +547,19 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
         "rtf_duration": _rtf_duration(ex, rtf_duration),
         "note": "; ".join(notes),
     }
+
+
+def _loop(runs, step_us: float | None, plant_us: float | None) -> dict:
+    """The closed loop's cost beyond the controller step and the plant sample.
+
+    ``loop_us``: wall time per simulated sample [µs]; ``loop_ratio`` = loop_us /
+    (step_us + plant_us) [-] (1: nothing beyond them).
+    """
+    if not runs:
+        return {"loop_us": None, "loop_ratio": None}
+    loop_us = statistics.median(x for _, x in runs)
+    known = step_us is not None and plant_us is not None
+    return {"loop_us": loop_us, "loop_ratio": loop_us / (step_us + plant_us) if known else None}
 
 
 def chain_fit(rows: Sequence[dict]) -> dict:
@@ -573,7 +590,7 @@ def format_table(rows: Sequence[dict]) -> str:
     """The table of ``vsc-force bench`` (medians; ± is half the interquartile range)."""
     head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>14}{'ratio':>12}"
             f"{'min_us':>8}{'ratio_min':>10}{'numpy_us':>10}{'plant_us':>10}"
-            f"{'plant_ratio':>16}{'rtf':>7}")
+            f"{'plant_ratio':>16}{'rtf':>7}{'loop_ratio':>11}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r["nv"] is None:
@@ -587,7 +604,7 @@ def format_table(rows: Sequence[dict]) -> str:
             f"{_cell(r['floor_min_us'], '.2f'):>8}{_cell(r['ratio_min'], '.2f'):>10}"
             f"{_cell(r['step_numpy_us'], '.1f'):>10}{_cell(r['plant_us'], '.1f'):>10}"
             f"{_with_spread(r['plant_ratio'], sp.get('plant_ratio'), '.1f'):>16}"
-            f"{_cell(r['rtf'], '.2f'):>7}")
+            f"{_cell(r['rtf'], '.2f'):>7}{_cell(r.get('loop_ratio'), '.2f'):>11}")
         if r.get("note"):
             lines.append(f"{'':<9}  note: {r['note']}")
     return "\n".join(lines)

@@ -17,7 +17,6 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SimulationDiverged
 from .experiment import Experiment
 from .results import SimulationResult
 
@@ -47,8 +46,9 @@ def simulate(experiment: Experiment, duration: float | None = None,
         The recorded run.
 
     Raises:
-        SimulationDiverged: The plant or the controller produced a non-finite value or
-            the plant left its surfaces; the message names the time and a likely cause.
+        SimulationDiverged: The plant produced a non-finite value or left its surfaces;
+            the message names the time and a likely cause.
+        SingularJacobian: The controller's torque is not finite (Ĵ_q singular).
     """
     sc = experiment.scenario
     Ts, substeps = sc.sample_time, sc.substeps
@@ -65,6 +65,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
     kinematics, placement = pin.forwardKinematics, pin.updateFramePlacement
     jacobian, selection_matrix = surfaces_hat.jacobian, selection.matrix
     advance, dynamics, step = plant.advance, plant.dynamics, ctrl.step
+    T_fixed = (selection.matrix(np.zeros((m, 3))) if selection.kind == "direction"
+               else None)  # fixed world directions: T does not depend on the state
     rec = {
         "q": np.empty((n, nq)), "v": np.empty((n, nv)), "tau": np.empty((n, nv)),
         "f": np.empty((n, m)), "f_d": np.empty((n, m)), "r_p": np.empty((n, nv - m)),
@@ -89,18 +91,13 @@ def simulate(experiment: Experiment, duration: float | None = None,
         kinematics(model, data, q)
         p = placement(model, data, frame_id).translation
         D_hat = jacobian(p)
-        T = selection_matrix(D_hat)
+        T = T_fixed if T_fixed is not None else selection_matrix(D_hat)
         if tau is None:
             f = np.asarray(experiment.f0, dtype=float)
         else:
             dyn = dynamics(t, q, v, tau)
             f = T @ dyn.F
-        tau = step(t, q, v, f)
-        if not np.all(np.isfinite(tau)):
-            raise SimulationDiverged(
-                f"the controller returned a non-finite torque at t = {t:.6g} s; J^_q may be "
-                "singular there (check the estimated surfaces and Psi) or the state diverged",
-                t, (t, q.copy(), v.copy()))
+        tau = step(t, q, v, f)  # finite, or the controller raised (SingularJacobian)
         if k == 0:
             dyn = dynamics(t, q, v, tau)
         log = ctrl.log
