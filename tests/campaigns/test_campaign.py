@@ -18,6 +18,7 @@ import psutil
 import pytest
 
 from vsc_force.campaigns import sweep
+from vsc_force.campaigns.executors import InProcess, ProcessPool
 from vsc_force.campaigns.runner import RunTask, ScenarioSource, metrics_of, run_task
 from vsc_force.campaigns.summary import Acceptance, badness
 from vsc_force.cli import main
@@ -39,12 +40,19 @@ def _table(rows) -> list[str]:
     return out
 
 
-def reference(size, tmp_path_factory):
+@pytest.fixture(scope="module")
+def pool():
+    """Two worker processes shared by the tests of this module (started once)."""
+    with ProcessPool(2) as executor:
+        yield executor
+
+
+def reference(size, tmp_path_factory, pool):
     """The pool campaign of a size (with a short search), run once per session."""
     key = size["n"]
     if key not in _REFERENCE:
         out = tmp_path_factory.mktemp(f"pool{key}")
-        _REFERENCE[key] = sweep("ums2_paper", size["n"], workers=2, seed=3, out=out,
+        _REFERENCE[key] = sweep("ums2_paper", size["n"], executor=pool, seed=3, out=out,
                                 overrides=[f"duration={size['duration']}"], search=True,
                                 search_budget=8, progress=False, figures=(key == 4))
     return _REFERENCE[key]
@@ -52,8 +60,8 @@ def reference(size, tmp_path_factory):
 
 @pytest.mark.parametrize("size", SIZES)
 def test_pool_and_dask_cluster_give_identical_tables(size, dask_cluster, tmp_path,
-                                                     tmp_path_factory):
-    pool = reference(size, tmp_path_factory)
+                                                     tmp_path_factory, pool):
+    pool = reference(size, tmp_path_factory, pool)
     dask = sweep("ums2_paper", size["n"], scheduler=dask_cluster, seed=3, out=tmp_path,
                  overrides=[f"duration={size['duration']}"], progress=False, figures=False)
     assert len(pool.rows) == len(dask.rows) == size["n"]
@@ -66,8 +74,8 @@ def test_pool_and_dask_cluster_give_identical_tables(size, dask_cluster, tmp_pat
 
 @pytest.mark.parametrize("size", SIZES)
 def test_replaying_the_worst_run_reproduces_its_metrics(size, tmp_path, tmp_path_factory,
-                                                        capsys):
-    campaign = reference(size, tmp_path_factory)
+                                                        pool):
+    campaign = reference(size, tmp_path_factory, pool)
     worst = campaign.summary["worst"][0]
     row = next(r for r in campaign.rows if r["index"] == worst["index"])
     argv = shlex.split(worst["replay"])
@@ -86,8 +94,8 @@ def test_replaying_the_worst_run_reproduces_its_metrics(size, tmp_path, tmp_path
 
 
 @pytest.mark.parametrize("size", SIZES)
-def test_search_finds_a_world_at_least_as_bad_as_every_sample(size, tmp_path_factory):
-    campaign = reference(size, tmp_path_factory)
+def test_search_finds_a_world_at_least_as_bad_as_every_sample(size, tmp_path_factory, pool):
+    campaign = reference(size, tmp_path_factory, pool)
     found = campaign.search.worst
     worst_sample = max(badness(r, ACC) for r in campaign.rows)
     assert badness(found, ACC) >= worst_sample
@@ -123,9 +131,70 @@ def _snapshot(parts):
     return {p.name: p.read_bytes() for p in parts.glob("sample-*.json")}
 
 
-@pytest.mark.parametrize("size", SIZES)
-def test_a_killed_worker_loses_no_finished_run(size, tmp_path, child_env):
-    n = max(size["n"], 6)
+def _pool_workers():
+    return [c for c in psutil.Process().children()
+            if "spawn_main" in " ".join(c.cmdline())]
+
+
+def test_a_killed_worker_loses_no_finished_run(tmp_path, tmp_path_factory, pool):
+    ref = reference(SHORT, tmp_path_factory, pool)
+    parts = tmp_path / "parts"
+    killed = []
+
+    def kill_when_a_run_is_saved():
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and not killed:
+            if parts.is_dir() and list(parts.glob("sample-*.json")):
+                killed.append({p.name: p.read_bytes() for p in parts.glob("sample-*.json")})
+                os.kill(_pool_workers()[0].pid, signal.SIGKILL)
+            time.sleep(0.01)
+
+    import threading
+
+    watcher = threading.Thread(target=kill_when_a_run_is_saved)
+    watcher.start()
+    campaign = sweep("ums2_paper", 6, executor=pool, seed=3, out=tmp_path,
+                     overrides=["duration=0.2"], progress=False, figures=False)
+    watcher.join()
+    assert killed, "no worker was killed"
+    after = _snapshot(parts)
+    assert all(after[name] == data for name, data in killed[0].items())
+    assert len(after) == 6 and campaign.summary["missing"] == 0
+    assert _table(campaign.rows)[:4] == _table(ref.rows)  # sample i is the same world
+
+
+class _Interrupt:
+    """Runs tasks here and raises KeyboardInterrupt (Ctrl-C) before the k-th."""
+
+    def __init__(self, k):
+        self.k, self.calls = k, 0
+
+    def __call__(self, task):
+        self.calls += 1
+        if self.calls == self.k:
+            raise KeyboardInterrupt
+        return run_task(task)
+
+
+def test_an_interrupted_campaign_resumes_where_it_stopped(tmp_path, tmp_path_factory, pool):
+    ref = reference(SHORT, tmp_path_factory, pool)
+    args = {"seed": 3, "out": tmp_path, "overrides": ["duration=0.2"], "progress": False,
+            "figures": False}
+    with pytest.raises(KeyboardInterrupt):
+        sweep("ums2_paper", 4, executor=InProcess(_Interrupt(3)), **args)
+    before = _snapshot(tmp_path / "parts")
+    assert len(before) == 2
+    assert (tmp_path / "runs.parquet").is_file()  # compacted on the way out
+    resumed = sweep("ums2_paper", 4, executor=InProcess(), resume=True, **args)
+    assert resumed.summary["runs_this_session"] == 2
+    after = _snapshot(tmp_path / "parts")
+    assert all(after[k] == v for k, v in before.items())
+    assert _table(resumed.rows) == _table(ref.rows)
+
+
+@pytest.mark.slow
+def test_a_killed_worker_of_the_cli_loses_no_finished_run(tmp_path, child_env):
+    n = LONG["n"]
     proc = _sweep_process(child_env, tmp_path, n)
     try:
         _wait_for_parts(proc, tmp_path / "parts", 1)
@@ -134,7 +203,7 @@ def test_a_killed_worker_loses_no_finished_run(size, tmp_path, child_env):
                    if "resource_tracker" not in " ".join(c.cmdline())]
         assert workers
         os.kill(workers[0].pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=600)
+        _, err = proc.communicate(timeout=900)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -144,14 +213,13 @@ def test_a_killed_worker_loses_no_finished_run(size, tmp_path, child_env):
     assert len(after) == n
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["runs"] == n and summary["missing"] == 0
-    if n == size["n"] and size["n"] in _REFERENCE:
-        assert _table(json.loads(after[k]) for k in after) == \
-            _table(_REFERENCE[size["n"]].rows)
+    if n in _REFERENCE:
+        assert _table(json.loads(after[k]) for k in after) == _table(_REFERENCE[n].rows)
 
 
-@pytest.mark.parametrize("size", SIZES)
-def test_a_killed_campaign_resumes_where_it_stopped(size, tmp_path, child_env):
-    n = max(size["n"], 6)
+@pytest.mark.slow
+def test_a_killed_cli_campaign_resumes_where_it_stopped(tmp_path, child_env):
+    n = LONG["n"]
     proc = _sweep_process(child_env, tmp_path, n)
     try:
         _wait_for_parts(proc, tmp_path / "parts", 2)

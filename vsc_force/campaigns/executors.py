@@ -5,7 +5,8 @@ killed worker: it starts a new pool and sends the runs that had not finished aga
 ``max_restarts`` times). :class:`DaskCluster` sends the same tasks to a Dask distributed
 scheduler (``--scheduler tcp://host:8786``; the optional extra ``cluster``), which moves
 the runs of a lost worker to the others. Each worker process loads the robot once and keeps
-the compiled kernels (see :mod:`vsc_force.campaigns.runner`).
+the compiled kernels (see :mod:`vsc_force.campaigns.runner`). :class:`InProcess` runs
+them here, one by one.
 """
 
 from __future__ import annotations
@@ -47,6 +48,22 @@ class Executor(ABC):
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class InProcess(Executor):
+    """Runs the tasks one after the other in this process (debugging, tests).
+
+    Args:
+        function: The task function (``run_task``; a test may wrap it).
+    """
+
+    def __init__(self, function: Callable[[RunTask], dict] = run_task):
+        self.workers, self.name, self.function = 1, "this process", function
+
+    def run(self, tasks: Sequence[RunTask]) -> Iterator[dict]:
+        """Yield the rows in the tasks' order."""
+        for task in tasks:
+            yield self.function(task)
 
 
 class ProcessPool(Executor):
