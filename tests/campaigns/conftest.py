@@ -42,10 +42,14 @@ def dask_cluster(tmp_path_factory):
                                "--no-dashboard", "--scheduler-file", str(info)],
                               env=env, stdout=logs[0], stderr=subprocess.STDOUT)]
     try:
-        deadline = time.monotonic() + 120
-        while not info.is_file() and time.monotonic() < deadline:
+        deadline, address = time.monotonic() + 120, None
+        while address is None and time.monotonic() < deadline:
             time.sleep(0.2)
-        address = json.loads(info.read_text())["address"]
+            try:  # the file appears before its content
+                address = json.loads(info.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                continue
+        assert address, "the Dask scheduler did not start"
         for log in logs[1:]:
             procs.append(subprocess.Popen(
                 [dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",

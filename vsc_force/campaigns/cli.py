@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 
 from .campaign import DEFAULT_TIMEOUT, sweep
 from .sampling import METHODS
@@ -35,7 +36,19 @@ def _print_report(campaign) -> None:
     print("\n".join(lines))
 
 
+def _terminate(signum, frame):
+    raise SystemExit(128 + signum)  # unwinds: the workers are stopped, the table written
+
+
 def _cmd_sweep(args) -> int:
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _sweep(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _sweep(args) -> int:
     campaign = sweep(args.scenario, args.samples, workers=args.workers,
                      scheduler=args.scheduler, seed=args.seed, out=args.out,
                      overrides=args.set or [], search=args.search, resume=args.resume,
