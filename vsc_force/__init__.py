@@ -30,6 +30,15 @@ from .viewing.view import view
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    if name == "sweep":  # imported on first use: campaigns pull in scipy.stats, tqdm
+        from .campaigns import sweep
+
+        return sweep
+    raise AttributeError(f"module 'vsc_force' has no attribute {name!r}")
+
+
 __all__ = [
     "Circle",
     "Constant",
@@ -62,5 +71,6 @@ __all__ = [
     "build_experiment",
     "compute_bounds",
     "simulate",
+    "sweep",
     "view",
 ]

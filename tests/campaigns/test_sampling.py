@@ -161,3 +161,16 @@ def test_store_parts_resume_and_table(tmp_path, ums2):
     assert table[0]["index"] == 3 and table[0]["link_masses.arm"] == 8.0
     assert math.isnan(table[0]["min_force"])
     assert issubclass(CampaignError, VscForceError)
+
+
+def test_sweep_is_a_top_level_name_and_bad_arguments_are_one_line(capsys):
+    import vsc_force as vf
+    from vsc_force.campaigns import sweep
+    from vsc_force.cli import main
+
+    assert vf.sweep is sweep and "sweep" in vf.__all__
+    assert main(["sweep", "ums2_paper", "--samples", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "vsc-force: error: --samples must be a whole number >= 1, got 0"
+    assert main(["sweep", "ums2_paper", "--samples", "2", "--set", "plant.frction=0.1"]) == 2
+    assert "did you mean 'friction'" in capsys.readouterr().err
