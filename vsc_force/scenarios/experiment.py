@@ -351,15 +351,18 @@ def _engine_plant(spec, robot, frame, surfaces, disturbance, scenario, q0):
                                   scenario.sample_time, scenario.substeps, q0)
 
 
-def build_experiment(scenario: Scenario) -> Experiment:
+def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Experiment:
     """Build all the objects of a scenario.
+
+    ``base_robot`` is the robot ``[robot]`` loads, when the caller has it already (a
+    campaign loads it once per worker); the result is the same as without it.
 
     Raises:
         ScenarioError: Any invalid entry, with its key path.
         AssumptionViolated: γ ≥ 1 (Eq. 20).
     """
     data = scenario.data
-    base = load_base_robot(data, scenario.base_dir)
+    base = load_base_robot(data, scenario.base_dir) if base_robot is None else base_robot
     frame = data["robot"]["contact_frame"]
     with key_context("robot.contact_frame"):
         base.frame_id(frame)

@@ -48,7 +48,8 @@ def _set_path(table: dict, path: str, value) -> None:
             raise ScenarioError(f"uncertainty: {path!r} does not lead to a number")
 
 
-def _get_path(table: Mapping, path: str):
+def get_path(table: Mapping, path: str):
+    """The value at a dotted path with list indices (``surfaces.0.normal``)."""
     node: Any = table
     for part in path.split("."):
         if isinstance(node, list) and part.isdigit() and \
@@ -74,7 +75,8 @@ def _with_motion_default(plant: dict, path: str) -> None:
         surfaces[int(parts[1])].setdefault(parts[2], 0.0)
 
 
-def _uncertain_parameters(data: Mapping) -> list[tuple[str, float, float]]:
+def uncertain_parameters(data: Mapping) -> list[tuple[str, float, float]]:
+    """The box of ``[uncertainty]``: (plant path, low, high) for each uncertain number."""
     params = []
     plant = copy.deepcopy(data["plant"])
     for raw_path, interval in data["uncertainty"].items():
@@ -87,7 +89,7 @@ def _uncertain_parameters(data: Mapping) -> list[tuple[str, float, float]]:
                 # A link mass not set in [plant] is the URDF's: allowed as a parameter.
                 params.append((path, float(interval[0]), float(interval[1])))
                 continue
-        current = _get_path(plant, path)
+        current = get_path(plant, path)
         numeric = (isinstance(current, (int, float)) and not isinstance(current, bool)) or (
             isinstance(current, list) and all(isinstance(x, (int, float)) for x in current))
         if not numeric:
@@ -97,7 +99,8 @@ def _uncertain_parameters(data: Mapping) -> list[tuple[str, float, float]]:
     return params
 
 
-def _plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
+def plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
+    """A copy of the ``[plant]`` table with each path of ``assignment`` set."""
     out = copy.deepcopy(dict(plant))
     for path, value in assignment.items():
         table, _, link = path.partition(".")
@@ -105,7 +108,7 @@ def _plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
             out.setdefault(table, {})[link] = value
             continue
         _with_motion_default(out, path)
-        current = _get_path(out, path)
+        current = get_path(out, path)
         if isinstance(current, list):
             value = [value] * len(current)
         _set_path(out, path, value)
@@ -120,7 +123,7 @@ def world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate],
     ``controller.coordinates``); errors in another world sample name it under
     ``uncertainty``.
     """
-    params = _uncertain_parameters(data)
+    params = uncertain_parameters(data)
     nv = base.nv
     assignments: list[dict[str, float]] = [{}]
     if params:
@@ -135,7 +138,7 @@ def world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate],
             assignments.append({p[0]: float(x) for p, x in zip(params, vertex, strict=True)})
     worlds = []
     for assignment in assignments:
-        plant = _plant_variant(data["plant"], assignment)
+        plant = plant_variant(data["plant"], assignment)
         label = ", ".join(f"{k}={v:g}" for k, v in assignment.items()) or "nominal"
         robot = model_variant(base, plant, frame, "plant")
         surfaces = surface_stack(plant["surfaces"], "plant.surfaces")
