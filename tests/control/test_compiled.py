@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import CASES, SURFACE_KINDS, coordinates_for, random_configuration
+from support.cases import CASES, SURFACE_KINDS, coordinates_for, random_configuration
 from support.vsc_reference import reference_torque
 
 from vsc_force import (

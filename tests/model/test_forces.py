@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import ums2_state_on_wall
+from support.cases import ums2_state_on_wall
 
 from vsc_force import ForceSelection, Plane, Sphere, SurfaceStack, VscForceError
 from vsc_force.exceptions import InvalidInput

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import (
+from support.cases import (
     PANDA_FINGERS,
     UMS2_GRAVITY,
     fd_along,

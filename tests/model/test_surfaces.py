@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import rel_err
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support.cases import rel_err
 
 from vsc_force import Cylinder, Plane, Sphere, SurfaceStack, VscForceError
 from vsc_force.exceptions import InvalidSurface

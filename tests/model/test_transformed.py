@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import (
+from support.cases import (
     CASES,
     SURFACE_KINDS,
     fd_along,
