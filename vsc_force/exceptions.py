@@ -108,3 +108,23 @@ class PlottingUnavailable(VscForceError, ImportError):
 
 class ViewerServerError(VscForceError, RuntimeError):
     """The meshcat server could not be started."""
+
+
+class Unsupported(VscForceError):
+    """The compiled step cannot evaluate part of this controller (the message says what)."""
+
+
+class OutputError(VscForceError, OSError):
+    """An output path cannot be written: under a file, onto a folder or file, unwritable."""
+
+
+class MujocoUnavailable(VscForceError, ImportError):
+    """MuJoCo is not installed (the ``mujoco`` extra)."""
+
+
+class MujocoModelError(VscForceError, ValueError):
+    """The world cannot be built in MuJoCo, or its model disagrees with Pinocchio's."""
+
+
+class CampaignError(VscForceError, RuntimeError):
+    """A campaign cannot start or continue (its folder, its executor, --resume)."""

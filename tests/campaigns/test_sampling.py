@@ -26,8 +26,8 @@ from vsc_force.campaigns.summary import (
     replay_command,
 )
 from vsc_force.exceptions import ScenarioError, VscForceError
-from vsc_force.scenarios.uncertainty import plant_variant
 from vsc_force.scenarios.schema import Scenario, parse_value
+from vsc_force.scenarios.uncertainty import plant_variant
 
 
 @pytest.fixture(scope="module")

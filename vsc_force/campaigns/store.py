@@ -15,7 +15,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..exceptions import VscForceError
+from ..exceptions import CampaignError
 from .runner import METRICS
 from .sampling import Parameter
 
@@ -23,10 +23,6 @@ MANIFEST = "campaign.json"
 """The campaign's identity: scenario, overrides, seed, method, box (checked by --resume)."""
 
 _IDENTITY = ("scenario", "overrides", "seed", "method", "parameters", "samples")
-
-
-class CampaignError(VscForceError, RuntimeError):
-    """A campaign cannot start or continue (its folder, its executor, --resume)."""
 
 
 class CampaignStore:

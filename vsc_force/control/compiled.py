@@ -23,7 +23,7 @@ from ..exceptions import InvalidSurface
 from ..kernels import step_kernels as kern
 from ..kernels.layout import SURFACE_FAILURES
 from ..kernels.packing import Packed, Unsupported, pack
-from .step_checks import raise_bad_state, raise_not_finite
+from .inputs import raise_bad_state, raise_not_finite
 
 kern.ensure_compiled()
 

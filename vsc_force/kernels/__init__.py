@@ -10,7 +10,7 @@ Jacobian, tangential velocity), :mod:`~vsc_force.kernels.step_kernels` (the cont
 step) with :mod:`~vsc_force.kernels.packing` (a controller into its arrays),
 :mod:`~vsc_force.kernels.plant_layout`, :mod:`~vsc_force.kernels.plant_solve` and
 :mod:`~vsc_force.kernels.plant_stage` (the plant's RK4 stage), :mod:`~vsc_force.kernels.jit`
-(availability, lazy compilation, the cache key). docs/adding_a_kind.md has the recipe.
+(availability, lazy compilation, the cache key). docs/architecture.md has the recipe for a new kind.
 """
 
 from __future__ import annotations

@@ -15,14 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..exceptions import VscForceError
+from ..exceptions import Unsupported
 from ..model.trajectories import Trajectory
 from . import layout
 from . import step_kernels as kern
-
-
-class Unsupported(VscForceError):
-    """The compiled step cannot evaluate part of this controller (the message says what)."""
 
 
 @dataclass

@@ -60,7 +60,7 @@ VECTOR, SO2 = 0, 1
 
 # Return codes of begin/stage/guard. Below 16 a bit set: FREE (the next stage has no
 # active constraint: no computeMinverse), LIFTED (lift-off events are in EV/EVF),
-# TOUCH (the substep ended with a released constraint: plant.py checks touch-down).
+# TOUCH (the substep ended with a released constraint: the plant engine checks touch-down).
 FREE, LIFTED, TOUCH = 1, 2, 4
 DIVERGED = 16     # an active |φ_i| > max_residual: i in iw[I_INFO], |φ_i| in fw[F_INFOF]
 NON_FINITE = 17   # the state after the substep is not finite

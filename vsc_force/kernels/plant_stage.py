@@ -209,7 +209,7 @@ def stage(ptrs):
     Takes q̈ of the stage at the inputs QB, VB, TB, does the RK4 bookkeeping and writes
     the next stage's inputs. After the fourth stage the new state is in QN, VN and the
     next substep's first inputs; it is also copied to Q, V unless TOUCH is returned (then
-    plant.py checks the touch-down and sets Q, V). Returns the FREE/LIFTED/TOUCH bits or
+    the compiled engine checks the touch-down and sets Q, V). Returns the FREE/LIFTED/TOUCH bits or
     an error code; on an error Q, V still hold the substep's start state.
     """
     fw, iw = ps.work(ptrs)
@@ -294,7 +294,7 @@ def stage(ptrs):
         ps.copy(vn, vb, nv)
         _tau_eff(fw, iw, fw[F_T0] + iw[I_SUB] * h, tb)
         if iw[I_UNI] and iw[I_NACT] < m:
-            flags |= TOUCH  # Q, V keep the substep's start; plant.py checks touch-down
+            flags |= TOUCH  # Q, V keep the substep's start; the engine checks touch-down
         else:
             ps.copy(qn, q, nq)
             ps.copy(vn, v, nv)
@@ -483,7 +483,7 @@ class PlantKernel:
         frame_id: Contact frame.
         surfaces: The true surfaces (planes, spheres, cylinders).
         disturbance: f̄(t) or None; constant and sine ones are evaluated in the kernel,
-            any other by ``plant.py`` before each stage (:attr:`python_disturbance`).
+            any other by ``plant/backends/compiled.py`` before each stage (:attr:`python_disturbance`).
         unilateral: Whether lift-off is possible.
         kd: 2 ζ ω.
         kp: ω².

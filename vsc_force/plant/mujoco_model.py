@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InvalidInput, VscForceError
+from ..exceptions import InvalidInput, MujocoModelError, MujocoUnavailable
 from ..model.robot import Robot
 from ..model.surfaces import Cylinder, Plane, Sphere, Surface, SurfaceStack
 from ..validation import real, shown, vector
@@ -35,14 +35,6 @@ start is: a contact MuJoCo misses for the first step lets the robot hit the surf
 g h and ring (0.9 µm overshoot, 5 N on the UMS-2's first reading)."""
 
 _HALF_LENGTH = 50.0  # [m] half-length of a cylinder geom: "infinite" at robot scale
-
-
-class MujocoUnavailable(VscForceError, ImportError):
-    """MuJoCo is not installed (the ``mujoco`` extra)."""
-
-
-class MujocoModelError(VscForceError, ValueError):
-    """The world cannot be built in MuJoCo, or its model disagrees with Pinocchio's."""
 
 
 def import_mujoco():

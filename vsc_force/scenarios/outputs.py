@@ -13,11 +13,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..exceptions import VscForceError
-
-
-class OutputError(VscForceError, OSError):
-    """An output path cannot be written: under a file, onto a folder or file, unwritable."""
+from ..exceptions import OutputError
 
 
 def _blocking_file(path: Path) -> Path | None:
