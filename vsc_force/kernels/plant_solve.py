@@ -414,7 +414,8 @@ def clear_rank(fw, iw, idx, k):
 
     From the Gram matrix G = A Aᵀ (k ≤ 3): λ_min(G) ≥ det G / (tr G)^(k-1). Where this
     bound says so, the SVD test of ``Plant._check_rank`` (σ_min > 1e-9 max(w_I) ‖J‖₂)
-    passes too, whatever the round-off of the bound; otherwise the compiled engine (plant/backends/compiled.py) runs that test.
+    passes too, whatever the round-off of the bound; otherwise the compiled engine
+    (plant/backends/compiled.py) runs that test.
     """
     if k == 0:
         return 1

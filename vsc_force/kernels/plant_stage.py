@@ -483,7 +483,8 @@ class PlantKernel:
         frame_id: Contact frame.
         surfaces: The true surfaces (planes, spheres, cylinders).
         disturbance: f̄(t) or None; constant and sine ones are evaluated in the kernel,
-            any other by ``plant/backends/compiled.py`` before each stage (:attr:`python_disturbance`).
+            any other by ``plant/backends/compiled.py`` before each stage
+            (:attr:`python_disturbance`).
         unilateral: Whether lift-off is possible.
         kd: 2 ζ ω.
         kp: ω².
