@@ -2,8 +2,8 @@
 
 The ellipsoid was added with its class and its kernel primitive only
 (docs/architecture.md, "adding a kind"); here the whole stack (scenario table,
-default Ψ on it, bounds, compiled controller and plant) runs on it. The full 4 s run is slow; a short one stays in
-the default run.
+default Ψ on it, bounds, compiled controller and plant) runs on it. The full 4 s run is
+slow; a short one stays in the default run.
 """
 
 from __future__ import annotations
