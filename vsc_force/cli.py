@@ -135,11 +135,16 @@ def _load(args):
 
 
 def _kernels_cached() -> bool:
-    """Whether numba's disk cache holds the kernels (a ``.nbi`` newer than each module)."""
-    import os
+    """Whether numba's disk cache holds the kernels (a ``.nbi`` newer than each module).
+
+    The cache is the folder of the current kernel sources' hash
+    (:func:`~vsc_force.kernels.jit.kernel_cache_dir`): an edit of the shared kernel math
+    moves it, and the kernels are compiled again.
+    """
+    from .kernels.jit import kernel_cache_dir
 
     folder = Path(__file__).parent / "kernels"
-    cache = Path(os.environ.get("NUMBA_CACHE_DIR") or folder / "__pycache__")
+    cache = kernel_cache_dir()
     for module in ("step_kernels", "plant_stage"):
         source = folder / f"{module}.py"
         if not source.is_file():

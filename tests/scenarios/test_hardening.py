@@ -126,11 +126,23 @@ def test_newcomer_run_tracks_within_2_mm(newcomer, tmp_path, capsys):
 
 
 def test_newcomer_unscaled_diverges_with_the_scaling_hint(newcomer):
-    sc = Scenario.load(newcomer, ["controller.coordinate_scaling=none", "duration=0.1"])
+    # Unlimited torque (as the newcomer first ran it): the run blows up at t = 0.006 s and
+    # the message names the scale to set.
+    sc = Scenario.load(newcomer, ["controller.coordinate_scaling=none", "duration=0.1",
+                                  'plant.torque_limits="none"'])
     with pytest.raises(SimulationDiverged) as info:
         simulate(build_experiment(sc), analyse=False)
     assert "controller.coordinates.1.scale" in str(info.value)
     assert info.value.time < 0.1
+
+
+def test_newcomer_unscaled_with_torque_limits_saturates_and_loses_contact(newcomer):
+    # With the URDF's effort limits (the default) it does not blow up, but the torque
+    # saturates in almost every sample (0.99 measured over 0.3 s) and contact is lost.
+    sc = Scenario.load(newcomer, ["controller.coordinate_scaling=none", "duration=0.3"])
+    summary = simulate(build_experiment(sc), analyse=False).summary()
+    assert summary["torque_saturated_fraction"] > 0.5
+    assert summary["contact_lost"]
 
 
 def test_relative_urdf_is_read_next_to_the_scenario(newcomer, tmp_path, monkeypatch):
