@@ -42,11 +42,14 @@ BOUNDS_REF = "tests/control/test_bounds_reference.py"
 PLANT_REF = "tests/plant/test_plant_reference.py"
 PAPER_EP = "tests/scenarios/test_paper.py::test_position_tracking"
 PAPER_EF = "tests/scenarios/test_paper.py::test_force_tracking_outside_transients"
-CONTROLLER = "vsc_force/control/controller.py"
+LAW = "vsc_force/control/law.py"
+CONTROLLER_TESTS = "tests/control/test_controller.py"
+COMPILED_TESTS = "tests/control/test_compiled.py"
 KERNEL = "vsc_force/kernels/step_kernels.py"
 CERTS = "vsc_force/control/certificates.py"
 BOUNDS = "vsc_force/control/bounds.py"
-PLANT = "vsc_force/plant/front.py"
+PARAMETERS = "vsc_force/plant/parameters.py"
+CONTACTS = "vsc_force/plant/contacts.py"
 
 
 @dataclass(frozen=True)
@@ -62,42 +65,36 @@ class Mutant:
 
 MUTANTS = (
     # ------------------------------------------------------------------ the law (Eq. 25)
-    Mutant("eps-no-gamma-T1", "ε of Eq. (25) without γ‖T1‖, in the law and its reference",
-           ((CONTROLLER, r"\n(\s*)\+ b\.gamma \* np\.linalg\.norm\(T1\)", r"\n\1"),
-            (CONTROLLER, r"\n(\s*)\+ bnd\.gamma \* np\.linalg\.norm\(T1\)", r"\n\1")),
-           (LAW_REF, "tests/control/test_controller.py", PAPER_EP)),
+    Mutant("eps-no-gamma-T1", "ε of Eq. (25) without γ‖T1‖ in the numpy law",
+           ((LAW, r"\n(\s*)\+ b\.gamma \* np\.linalg\.norm\(T1\)", r"\n\1"),),
+           (LAW_REF, CONTROLLER_TESTS, PAPER_EP)),
     Mutant("eps-no-gamma-T1-compiled", "the compiled ε without γ‖T1‖",
            ((KERNEL, r"\+ gamma \* _norm\(T1, nv\)", ""),),
-           (LAW_REF, "tests/control/test_compiled.py", PAPER_EP), "compiled"),
-    Mutant("eps-delta-M-rdot", "δ_M multiplying ‖ṙ_eq‖ (the scan's Eq. 51) in both",
-           ((CONTROLLER, r"b\.delta_M \* np\.linalg\.norm\(rddot_eq\)",
-             "b.delta_M * np.linalg.norm(rdot_eq)"),
-            (CONTROLLER, r"bnd\.delta_M \* np\.linalg\.norm\(rddot_eq\)",
-             "bnd.delta_M * np.linalg.norm(rdot_eq)")),
-           (LAW_REF, "tests/control/test_controller.py")),
-    Mutant("Bf-dropped", "B̂ f dropped from T1 (Eq. 23), in the law and its reference",
-           ((CONTROLLER, r"\+ terms\.J\.T @ F_hat", ""),
-            (CONTROLLER, r"\+ td\.B @ f ", "")),
-           (LAW_REF, "tests/control/test_controller.py", PAPER_EF)),
+           (LAW_REF, COMPILED_TESTS, PAPER_EP), "compiled"),
+    Mutant("eps-delta-M-rdot", "δ_M multiplying ‖ṙ_eq‖ (the scan's Eq. 51) in the law",
+           ((LAW, r"b\.delta_M \* np\.linalg\.norm\(rddot_eq\)",
+             "b.delta_M * np.linalg.norm(rdot_eq)"),),
+           (LAW_REF, CONTROLLER_TESTS)),
+    Mutant("Bf-dropped", "B̂ f dropped from T1 (Eq. 23) in the numpy law",
+           ((LAW, r"\+ td\.B @ f\n", "\n"),),
+           (LAW_REF, CONTROLLER_TESTS, PAPER_EF)),
     Mutant("Bf-dropped-compiled", "the compiled T1 without B̂ f",
            ((KERNEL, r"acc \+= Jl\[0, i\] \* fh\[0\] \+ Jl\[1, i\] \* fh\[1\] \+ Jl\[2, i\] "
              r"\* fh\[2\]", "acc += 0.0"),),
-           (LAW_REF, "tests/control/test_compiled.py", PAPER_EF), "compiled"),
-    Mutant("rddot-eq-sign", "r̈_eq = r̈_pd + K_p ė_p (sign of Eq. 24), in both",
-           ((CONTROLLER, r"ddr_pd - g\.Kp \* de_p", "ddr_pd + g.Kp * de_p"),
-            (CONTROLLER, r"ddr_pd - np\.diag\(g\.Kp\) @ de_p", "ddr_pd + np.diag(g.Kp) @ de_p")),
-           (LAW_REF, "tests/control/test_controller.py")),
-    Mutant("no-boundary-layer", "s/‖s‖ everywhere (Remark 6 ignored), in both",
-           ((CONTROLLER, r"return s / norm if norm > delta else s / delta", "return s / norm"),
-            (CONTROLLER, r"s / ns if ns > g\.boundary_layer else s / g\.boundary_layer",
-             "s / ns")),
-           (LAW_REF, "tests/control/test_controller.py")),
+           (LAW_REF, COMPILED_TESTS, PAPER_EF), "compiled"),
+    Mutant("rddot-eq-sign", "r̈_eq = r̈_pd + K_p ė_p (sign of Eq. 24) in the law",
+           ((LAW, r"ddr_pd - Kp \* de_p", "ddr_pd + Kp * de_p"),),
+           (LAW_REF, CONTROLLER_TESTS)),
+    Mutant("no-boundary-layer", "s/‖s‖ everywhere (Remark 6 ignored) in the law",
+           ((LAW, r"return s / norm if norm > boundary_layer else s / boundary_layer",
+             "return s / norm"),),
+           (LAW_REF, CONTROLLER_TESTS)),
     Mutant("integral-rectangle", "∫e_f by the rectangle rule (Eq. 21)",
-           ((CONTROLLER, r"0\.5 \* dt \* \(e_f \+ self\._last_e_f\)", "dt * e_f"),),
-           (LAW_REF, "tests/control/test_controller.py")),
+           ((LAW, r"0\.5 \* dt \* \(e_f \+ e_f_last\)", "dt * e_f"),),
+           (LAW_REF, CONTROLLER_TESTS)),
     Mutant("integral-rectangle-compiled", "the compiled ∫e_f by the rectangle rule",
            ((KERNEL, r"half_dt \* \(e_f\[i\] \+ last_e_f\[i\]\)", "2.0 * half_dt * e_f[i]"),),
-           (LAW_REF, "tests/control/test_compiled.py"), "compiled"),
+           (LAW_REF, COMPILED_TESTS), "compiled"),
     # ------------------------------------------------------------------ certificates
     Mutant("c9-no-norm-C", "c9 of Eq. (36) without ‖C‖",
            ((CERTS, r"\+ report\.norm_C \+ k_s", "+ k_s"),),
@@ -132,19 +129,21 @@ MUTANTS = (
            (BOUNDS_REF, "tests/control/test_bounds.py")),
     # ------------------------------------------------------------------ plant
     Mutant("baumgarte-omega", "Baumgarte ω for ω² (both plant paths)",
-           ((PLANT, r"self\._kp = self\.baumgarte_frequency \*\* 2",
-             "self._kp = self.baumgarte_frequency"),),
+           ((PARAMETERS, r"return self\.baumgarte_frequency \*\* 2",
+             "return self.baumgarte_frequency"),),
            (PLANT_REF, "tests/plant/test_plant.py"), "compiled"),
     Mutant("baumgarte-no-2zeta", "Baumgarte damping ζω for 2ζω",
-           ((PLANT, r"self\._kd = 2\.0 \* self\.baumgarte_damping",
-             "self._kd = self.baumgarte_damping"),),
+           ((PARAMETERS, r"return 2\.0 \* self\.baumgarte_damping \* self\.baumgarte_frequency",
+             "return self.baumgarte_damping * self.baumgarte_frequency"),),
            (PLANT_REF, "tests/plant/test_plant.py"), "compiled"),
     Mutant("impulse-identity-metric", "touch-down velocity projected in the identity metric",
-           ((PLANT, r"Y = self\._minv\(q\) @ A\.T(\s+mult = np\.linalg\.solve)", r"Y = A.T\1"),),
+           ((CONTACTS, r"Y = inverse_inertia\(world, q\) @ A\.T(\s+mult = np\.linalg\.solve)",
+             r"Y = A.T\1"),),
            (PLANT_REF, "tests/plant/test_plant.py")),
     Mutant("touchdown-position-identity",
            "touch-down position correction in the identity metric",
-           ((PLANT, r"Y = self\._minv\(q\) @ A\.T(\s+q = pin\.integrate)", r"Y = A.T\1"),),
+           ((CONTACTS, r"Y = inverse_inertia\(world, q\) @ A\.T(\s+q = pin\.integrate)",
+             r"Y = A.T\1"),),
            (PLANT_REF, "tests/plant/test_plant.py")),
 )
 
