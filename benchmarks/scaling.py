@@ -1,6 +1,6 @@
 """Step and plant cost against nv over the generated chains (python benchmarks/scaling.py).
 
-The chains have nv = 2, 4, 8, 16, 32 revolute joints (``vsc_force.bench.chain_urdf``).
+The chains have nv = 2, 4, 8, 16, 32 revolute joints (``vsc_force.model.chains.chain_urdf``).
 Prints the table and the least-squares exponent p of cost ∝ nv^p for the floor, the
 compiled step, the numpy step and the plant sample. Target: the step grows no faster than
 about nv².

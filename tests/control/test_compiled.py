@@ -32,11 +32,11 @@ from vsc_force import (
     Sphere,
     SurfaceStack,
 )
-from vsc_force.bench import chain_axes, chain_start, chain_urdf
 from vsc_force.control.bounds import RobustBounds
 from vsc_force.control.controller import Gains, VscController
 from vsc_force.exceptions import InvalidInput, InvalidSurface
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
+from vsc_force.model.chains import chain_axes, chain_start, chain_urdf
 from vsc_force.model.trajectories import Circle, Constant, Cosine, MinimumJerk, Table, Trajectory
 
 BOUNDS = RobustBounds(delta_M=2.0, delta_C=0.3, delta_g=5.0, delta_B=0.2, delta_F=3.0,
