@@ -20,13 +20,12 @@ import os
 
 import pytest
 from hypothesis import settings
-from support.cases import PANDA_FINGERS, UMS2_GRAVITY
+from support.cases import PANDA_FINGERS, UMS2_GRAVITY, installed_plant_backends
 
 from vsc_force import (
     Robot,
 )
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
-from vsc_force.plant import backends as plant_backends
 
 # Hypothesis: "ci" (the default) draws the same examples on every run and machine; "dev"
 # (HYPOTHESIS_PROFILE=dev) draws new random ones each run (docs/testing.md).
@@ -38,16 +37,6 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 # ---------------------------------------------------------------------------- engines
-def _installed_plant_backends() -> list[str]:
-    # Read with VSC_FORCE_NO_JIT ignored: the fixture asks for each engine explicitly.
-    saved = os.environ.pop(NO_JIT_VARIABLE, None)
-    try:
-        return list(plant_backends.available())
-    finally:
-        if saved is not None:
-            os.environ[NO_JIT_VARIABLE] = saved
-
-
 def _controller_paths() -> list[str]:
     saved = os.environ.pop(NO_JIT_VARIABLE, None)
     try:
@@ -57,7 +46,7 @@ def _controller_paths() -> list[str]:
             os.environ[NO_JIT_VARIABLE] = saved
 
 
-@pytest.fixture(params=_installed_plant_backends())
+@pytest.fixture(params=installed_plant_backends())
 def plant_backend(request, monkeypatch) -> str:
     """The name of each installed plant engine, in turn (pass it as ``backend=``)."""
     monkeypatch.delenv(NO_JIT_VARIABLE, raising=False)

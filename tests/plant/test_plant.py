@@ -10,6 +10,7 @@ import zlib
 import numpy as np
 import pinocchio as pin
 import pytest
+from support.cases import backend_params
 
 from vsc_force.exceptions import (
     FrozenParameter,
@@ -343,8 +344,10 @@ def test_friction_never_increases_energy(ums2, robots, case, make_plant):
     assert not plant.events
 
 
-def test_constraint_drift_over_ten_seconds(ums2, make_plant):
+@pytest.mark.parametrize("backend", backend_params(slow=("reference",)))  # numpy: 70 s
+def test_constraint_drift_over_ten_seconds(ums2, backend):
     """max |Φ| ≤ 1e-8 over 10 s: the paper's wall, and a curved (cylindrical) wall."""
+    make_plant = functools.partial(Plant, backend=backend)
     dist = SineDisturbance([10.0, 10.0], frequency=0.5)
     cases = [
         (wall(0.3), np.array([0.0, 0.0]), np.array([0.2, 0.06]),

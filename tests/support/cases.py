@@ -9,10 +9,12 @@ finite differences go along the configuration manifold (``pin.integrate``).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from vsc_force import (
     ConstraintCoordinates,
@@ -26,6 +28,8 @@ from vsc_force import (
     Sphere,
     SurfaceStack,
 )
+from vsc_force.kernels.jit import NO_JIT_VARIABLE
+from vsc_force.plant import backends as plant_backends
 
 UMS2_GRAVITY = (0.0, -9.8, 0.0)
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -230,3 +234,20 @@ def ums2_state_on_wall(alpha: float, y: float, y_dot: float):
     q = [q1, q2] = [y, x] (joint ``lift`` then ``reach``).
     """
     return np.array([y, alpha * y]), np.array([y_dot, alpha * y_dot])
+
+
+# ---------------------------------------------------------------------------- engines
+def installed_plant_backends() -> list[str]:
+    """The plant engines that can run here, read with VSC_FORCE_NO_JIT ignored."""
+    saved = os.environ.pop(NO_JIT_VARIABLE, None)
+    try:
+        return list(plant_backends.available())
+    finally:
+        if saved is not None:
+            os.environ[NO_JIT_VARIABLE] = saved
+
+
+def backend_params(slow: tuple[str, ...] = ()) -> list:
+    """The installed engines as pytest parameters, those in ``slow`` marked slow."""
+    return [pytest.param(name, marks=pytest.mark.slow) if name in slow else name
+            for name in installed_plant_backends()]
