@@ -130,7 +130,8 @@ def _load(args):
     from .scenarios.schema import Scenario
 
     scenario = Scenario.load(args.scenario, args.set or [])
-    _announce_compile()
+    if not getattr(args, "quiet", False):
+        _announce_compile()
     return scenario, build_experiment(scenario)
 
 

@@ -23,7 +23,7 @@ from ..exceptions import InvalidSurface
 from ..kernels import step_kernels as kern
 from ..kernels.layout import SURFACE_FAILURES
 from ..kernels.packing import Packed, Unsupported, pack
-from .inputs import raise_bad_state, raise_not_finite
+from .inputs import StepInputs, raise_bad_state, raise_not_finite
 
 kern.ensure_compiled()
 
@@ -55,6 +55,8 @@ class FastStep:
         model = controller.coordinates.robot.model
         self._model = model
         self._robot_nq, self._robot_nv = model.nq, model.nv
+        # Names the bad entry when the kernel refuses its inputs (STATUS_BAD_INPUT).
+        self.refuse = StepInputs(model.nq, model.nv, controller.m).refuse
         self._data = data = model.createData()
         self._M, self._C, self._g = data.M, data.C, data.g
         self._J, self._dJ = data.J, data.dJ
@@ -132,6 +134,8 @@ class FastStep:
             return self(*converted)
         self.has_run = True
         if status:
+            if status == kern.STATUS_BAD_INPUT:
+                self.refuse(t, q, v, f)
             if status == kern.STATUS_NOT_FINITE:
                 raise_not_finite(self._robot_nq, self._robot_nv, q, v, f)
             raise InvalidSurface(SURFACE_FAILURES[status])

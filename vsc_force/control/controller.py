@@ -252,9 +252,16 @@ class VscController:
                 differentiable (a sphere's centre, a cylinder's axis).
             SingularJacobian: The torque is not finite because Ĵ_q is singular at q.
         """
-        t, q, v, f = self._inputs(t, q, v, f, self._last_t)
-        previous, self._last_t = self._last_t, t
-        fast = self._fast
+        fast, inputs, previous = self._fast, self._inputs, self._last_t
+        if fast is not None and inputs.plain(t, q, v, f, previous):
+            self._last_t = t
+            try:  # the kernel refuses a non-finite or too large entry before any change
+                return fast(t, q, v, f).copy()
+            except InvalidInput:
+                self._last_t = previous
+                raise
+        t, q, v, f = inputs(t, q, v, f, previous)
+        self._last_t = t
         if fast is not None:
             return fast(t, q, v, f).copy()
         try:

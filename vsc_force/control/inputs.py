@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import InvalidInput, SingularJacobian
+from ..kernels.layout import INPUT_MAX
 from ..validation import real, vector
 
-MAX_MAGNITUDE = 1e12
-"""Largest |entry| of q, v or f accepted [rad, m, rad/s, m/s, N]: far beyond any robot
-or sensor, small enough that ∫e_f dt and the torque stay finite."""
+MAX_MAGNITUDE = INPUT_MAX
+"""Largest |entry| of q, v or f accepted [rad, m, rad/s, m/s, N] (``kernels.layout``)."""
 
 _MAX_SQUARED = MAX_MAGNITUDE ** 2
 _ARRAY = np.ndarray
@@ -58,6 +58,24 @@ class StepInputs:
                 and q.dot(q) + v.dot(v) + f.dot(f) <= _MAX_SQUARED):
             return t, q, v, f  # the common case: NaN, inf and overflow fail the last test
         return self._checked(t, q, v, f, last_t)
+
+    def plain(self, t, q, v, f, last_t: float | None) -> bool:
+        """True when (t, q, v, f) are a float and float64 vectors of the right lengths.
+
+        The compiled step's fast path: it checks the entries itself (finite, at most
+        :data:`MAX_MAGNITUDE`) before changing anything, and calls :meth:`refuse` if not.
+        """
+        sq, sv, sf = self._shapes
+        return (type(t) is float and type(q) is _ARRAY and type(v) is _ARRAY
+                and type(f) is _ARRAY and q.dtype is _F64 and v.dtype is _F64
+                and f.dtype is _F64 and q.shape == sq and v.shape == sv and f.shape == sf
+                and t - t == 0.0 and (last_t is None or t >= last_t))
+
+    def refuse(self, t, q, v, f) -> None:
+        """Raise the InvalidInput that names the bad entry of (t, q, v, f)."""
+        self._checked(t, q, v, f, None)
+        raise InvalidInput("the controller step refused its inputs: an entry of q, v or f "
+                           f"is not finite or above {MAX_MAGNITUDE:g}")
 
     def _checked(self, t, q, v, f, last_t):
         """The same checks one by one, naming what is wrong."""

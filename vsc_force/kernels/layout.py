@@ -21,6 +21,9 @@ SURF_STRIDE = 16
 sign]; cylinder [p0, a, R, sign]; ellipsoid [c, K (3 x 3, row-major), sign ℓ/2]."""
 
 SURFACE_OK, SURFACE_AT_CENTRE, SURFACE_ON_AXIS = 0, 1, 2
+INPUT_MAX = 1e12
+"""Largest |entry| of a controller step's q, v or f [rad, m, rad/s, m/s, N]: far beyond any
+robot or sensor, small enough that ∫e_f dt and the torque stay finite."""
 SURFACE_FAILURES = {
     SURFACE_AT_CENTRE: "sphere: φ is not differentiable at the centre",
     SURFACE_ON_AXIS: "cylinder: φ is not differentiable on the axis",

@@ -17,6 +17,7 @@ import math
 from . import primitives as prim
 from .jit import LazyKernels
 from .layout import (
+    INPUT_MAX,
     PSI_FSTRIDE,
     PSI_ISTRIDE,
     PSI_JOINT,
@@ -61,7 +62,7 @@ SEL_NORMAL, SEL_DIRECTION = 0, 1
 SLOT_FSTRIDE = 12  # local rotation (row-major), local translation
 MAX_SLOTS = 4      # the rotation tuple always has this length (one compiled signature)
 
-STATUS_OK, STATUS_NOT_FINITE = SURFACE_OK, 3  # vsc_step: these or a layout.SURFACE_* code
+STATUS_OK, STATUS_NOT_FINITE, STATUS_BAD_INPUT = SURFACE_OK, 3, 4  # or a layout.SURFACE_* code
 ROW_SIZES: dict[str, tuple[int, int, int, int]] = {}
 """Rows of each region of W as (a, b, c, d): a + b nv + c m + d NSLOT."""
 
@@ -409,6 +410,16 @@ def _finite_status(x, n):
 
 
 @kernel
+def _inputs_status(q, v, f):
+    """STATUS_BAD_INPUT when an entry of q, v or f is not finite or above INPUT_MAX."""
+    for x in (q, v, f):
+        for i in range(x.shape[0]):
+            if not abs(x[i]) <= INPUT_MAX:  # NaN fails the comparison too
+                return STATUS_BAD_INPUT
+    return STATUS_OK
+
+
+@kernel
 def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     """One controller sample; τ is left in row R_TAU of W, the log in its rows.
 
@@ -429,8 +440,11 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
         W: Work matrix (state, log, scratch).
 
     Returns:
-        A STATUS_* code: 0, or the surface that is not differentiable at p.
+        A STATUS_* code: 0; STATUS_BAD_INPUT (nothing changed) for a non-finite or too large
+        entry of q, v or f; or the surface that is not differentiable at p.
     """
+    if _inputs_status(q, v, f) != STATUS_OK:
+        return STATUS_BAD_INPUT
     nv, m, kind = ipar[H_NV], ipar[H_M], ipar[H_KIND]
     n = nv - m
     _frames(v, J, dJ, rots, trans, ipar, fpar, W)
