@@ -27,6 +27,9 @@ from .base import (
     residual_exceeded,
 )
 
+_RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+"""The RK4 stage times as fractions of the substep."""
+
 
 class CompiledBackend(PlantBackend):
     """The numba engine; the same results as the reference engine to round-off."""
@@ -105,30 +108,23 @@ class CompiledBackend(PlantBackend):
         qb, vb, tb = K.qb, K.vb, K.tb
         free = plant_kernel.FREE
         constrained = code == 0
-        if K.python_disturbance:
-            tau, dist, h2 = K.tau.copy(), w.disturbance, 0.5 * h
-            for k in range(substeps):
-                tk = t + k * h
-                for ts in (tk, tk + h2, tk + h2, tk + h):
-                    tb[:] = tau - dist(ts)
-                    aba(model, data, qb, vb, tb, WORLD)
-                    if constrained:
-                        minverse(model, data)
-                    code = stage(ptrs)
-                    if code:
-                        if code > free:
-                            code = self._event(code, h, dt, substeps, contacts)
-                        constrained = code == 0
-        else:
-            for _ in range(4 * substeps):
-                aba(model, data, qb, vb, tb, WORLD)
-                if constrained:
-                    minverse(model, data)
-                code = stage(ptrs)
-                if code:
-                    if code > free:
-                        code = self._event(code, h, dt, substeps, contacts)
-                    constrained = code == 0
+        # A disturbance the kernel cannot evaluate is subtracted here, at each RK4 stage's
+        # time t + k h + c_j h (c = 0, 1/2, 1/2, 1); otherwise the kernel sets tb itself.
+        dist = w.disturbance if K.python_disturbance else None
+        if dist is not None:
+            tau = K.tau.copy()
+        for i in range(4 * substeps):
+            if dist is not None:
+                k, j = divmod(i, 4)
+                tb[:] = tau - dist(t + k * h + _RK4_NODES[j] * h)
+            aba(model, data, qb, vb, tb, WORLD)
+            if constrained:
+                minverse(model, data)
+            code = stage(ptrs)
+            if code:
+                if code > free:
+                    code = self._event(code, h, dt, substeps, contacts)
+                constrained = code == 0
         if contacts.idx:
             # The returned state is guarded too (substeps check their start states).
             pin.forwardKinematics(model, data, K.q)
