@@ -48,6 +48,24 @@ def check_kind_table(spec, what: str, kinds: Collection[str],
     return kind
 
 
+_ARRAY, _F64 = np.ndarray, np.dtype(np.float64)
+
+
+def plain_vectors(*pairs: tuple[object, tuple[int]]) -> bool:
+    """True when each (x, shape) is a finite float64 array of exactly that shape.
+
+    The cheap test in front of a per-sample call (a few attribute compares and one dot
+    product per vector): when it fails, the caller runs the full checks (:func:`vector`),
+    which name what is wrong. A finite entry whose square overflows fails it too.
+    """
+    total = 0.0
+    for x, shape in pairs:
+        if type(x) is not _ARRAY or x.dtype is not _F64 or x.shape != shape:
+            return False
+        total += x.dot(x)
+    return total - total == 0.0  # NaN and inf fail
+
+
 def shown(value) -> str:
     """A value as a message shows it: plain numbers and lists, never ``np.float64(0.0)``."""
     if isinstance(value, np.ndarray | np.generic):

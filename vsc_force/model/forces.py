@@ -128,7 +128,8 @@ class ForceSelection:
                 raise InvalidInput(f"force selection has {T.shape[0]} direction(s) but there "
                                    f"are m = {D_hat.shape[0]} constraint(s)")
             return T
-        return D_hat / np.linalg.norm(D_hat, axis=1, keepdims=True)
+        # The row norms as np.linalg.norm(D_hat, axis=1) forms them, without its overhead.
+        return D_hat / np.sqrt(np.add.reduce(D_hat * D_hat, axis=1, keepdims=True))
 
     def matrix_at(self, surfaces: SurfaceStack, p: np.ndarray) -> np.ndarray:
         """T at position p, with the controller's estimated surfaces."""

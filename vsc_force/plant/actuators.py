@@ -44,8 +44,9 @@ def saturate(tau: np.ndarray, limits: np.ndarray | None) -> tuple[np.ndarray, bo
     """(τ clipped to ±limits, whether any entry was clipped)."""
     if limits is None:
         return tau, False
-    out = np.clip(tau, -limits, limits)
-    return out, bool(np.any(out != tau))
+    out = np.minimum(tau, limits)  # the ufuncs themselves: np.clip costs twice as much
+    np.maximum(out, -limits, out=out)
+    return out, bool((out != tau).any())
 
 
 @dataclass
@@ -113,6 +114,8 @@ class JointLimits:
         if self.mode == "ignore" or not self.names:
             return q, v
         x = q[self.iq]
+        if (x >= self.lower).all() and (x <= self.upper).all():  # the common case
+            return q, v
         low, high = x < self.lower, x > self.upper
         out = low | high
         if not np.any(out):

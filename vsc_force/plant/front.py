@@ -26,7 +26,7 @@ from ..model.disturbances import Disturbance
 from ..model.forces import DEFAULT_SLIDING_REGULARIZATION
 from ..model.robot import Robot
 from ..model.surfaces import Surface, SurfaceStack
-from ..validation import integer, real, shown, vector
+from ..validation import integer, plain_vectors, real, shown, vector
 from . import backends
 from .backends.base import PlantBackend
 from .contact_geometry import ContactGeometry
@@ -120,6 +120,7 @@ class Plant:
         _set(self, "_engine", engine)
         _set(self, "jit_reason", reason or why)
         _set(self, "_contacts", ContactSet(world))
+        _set(self, "_shapes", ((robot.nq,), (robot.nv,)))
 
     @staticmethod
     def _engine_name(jit, backend) -> tuple[str | None, str]:
@@ -273,9 +274,11 @@ class Plant:
             SingularJacobian: The contact Jacobian D J of the active constraints lost rank.
             SimulationDiverged: The dynamics are not finite at this state.
         """
-        t = real(t, "t [s]")
-        q, v = self._state(q, v)
-        tau = vector(tau, f"tau (nv = {self.nv})", self.nv)
+        sq, sv = self._shapes
+        if not (type(t) is float and plain_vectors((q, sq), (v, sv), (tau, sv))):
+            t = real(t, "t [s]")
+            q, v = self._state(q, v)
+            tau = vector(tau, f"tau (nv = {self.nv})", self.nv)
         T = self.selection_matrix(T)
         if active is None:
             mask, resolve = self._contacts.mask, self.unilateral

@@ -43,10 +43,16 @@ def _event_dict(event) -> dict:
 MAX_TRAVEL = 10.0  # [m]
 MAX_SPEED = 1e3  # [rad/s or m/s]
 MAX_FORCE = 1e7  # [N]
+_TRAVEL2, _SPEED2, _FORCE2 = MAX_TRAVEL ** 2, MAX_SPEED ** 2, MAX_FORCE ** 2
 
 
 def _sanity(experiment: Experiment, t: float, q, v, travel, F, phi) -> None:
     """Raise SimulationDiverged when one sample's state, force or |Φ| is out of bounds."""
+    # Cheap first (the 2-norm bounds the largest entry; NaN fails): the exact test only
+    # when it fails.
+    if (travel.dot(travel) <= _TRAVEL2 and v.dot(v) <= _SPEED2 and F.dot(F) <= _FORCE2
+            and phi.dot(phi) <= _TRAVEL2):
+        return
     size = (float(np.linalg.norm(travel)), float(np.max(np.abs(v))),
             float(np.max(np.abs(F))), float(np.max(np.abs(phi))))
     if size[0] <= MAX_TRAVEL and size[1] <= MAX_SPEED and size[2] <= MAX_FORCE \
