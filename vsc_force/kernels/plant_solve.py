@@ -454,3 +454,9 @@ def clear_rank(fw, iw, idx, k):
 def free_acceleration(ptrs, nv):
     """q̈_free of the last ``pin.aba`` (``data.ddq``), viewed in place."""
     return _carray(_voidptr(ptrs[P_DDQ]), (nv,), np.float64)
+
+
+@kernel
+def inverse_mass(ptrs, nv):
+    """M⁻¹ of the last ``pin.computeMinverse`` (``data.Minv``, upper triangle), in place."""
+    return _carray(_voidptr(ptrs[P_MINV]), (nv, nv), np.float64)

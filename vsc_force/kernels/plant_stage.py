@@ -1,31 +1,26 @@
 """The plant's compiled inner loop: everything of an RK4 stage after Pinocchio's ABA.
 
-:meth:`vsc_force.plant.Plant.advance` spends each RK4 stage in two Pinocchio calls on the
-plant's own ``pin.Data`` (``pin.aba(..., Convention.WORLD)``: q̈_free, ``data.oMi``,
-``data.J``, ``data.ov``, ``data.oa``; ``pin.computeMinverse`` while a constraint is
-active) and one call of :func:`stage`, which reads those buffers in place and does the
-rest: the contact terms and the constraint solve (:mod:`~vsc_force.kernels.plant_solve`),
-at the start of a substep the divergence check and the lift-off loop, the RK4 bookkeeping,
-τ - f̄(t) for the disturbances with a kernel record, and ⊕ = ``pin.integrate`` for
-revolute, prismatic and continuous joints. It is the mathematics of the numpy plant (the
-tests hold the two together to 1e-12); what it cannot do (a touch-down, events, messages)
-it reports by a code and leaves to the plant. numba is optional (the extra ``fast``).
+Per stage ``pin.aba(..., Convention.WORLD)`` (and ``pin.computeMinverse`` while a
+constraint is active) on the plant's own ``pin.Data``, then :func:`stage`, which reads
+those buffers in place: contact terms and constraint solve (``plant_solve``), divergence
+check and lift-off loop, RK4 bookkeeping (:func:`rk4_step`), τ - f̄(t) and
+⊕ = ``pin.integrate``. The numpy plant's mathematics (tests: to 1e-12); touch-downs,
+events and messages are reported by a code and left to the plant engine.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 import pinocchio as pin
 
 from ..model.disturbances import Disturbance
-from . import layout
+from . import layout, rk4
 from . import plant_solve as ps
 from . import primitives as prim
 from .jit import LazyKernels
-from .layout import DIST_CONSTANT, DIST_NONE, DIST_PYTHON, DIST_SINE1, SURFACE_FAILURES
+from .layout import DIST_NONE, DIST_PYTHON, SURFACE_FAILURES
 from .plant_layout import (
     AT_CENTRE,
     BAD_Q,
@@ -74,15 +69,11 @@ from .plant_layout import (
     O_DLAM,
     O_DPHID,
     O_DPHIDD,
-    O_DQ,
     O_DRES,
     O_EV,
     O_EVF,
     O_IDX,
     O_J,
-    O_JKIND,
-    O_JQ,
-    O_JV,
     O_KAP,
     O_PHI,
     O_Q,
@@ -92,9 +83,6 @@ from .plant_layout import (
     O_TAU,
     O_TB,
     O_V,
-    O_V2,
-    O_V3,
-    O_V4,
     O_VB,
     O_VN,
     O_W,
@@ -117,51 +105,6 @@ _JOINT_KINDS = {
 }
 
 
-@kernel
-def _integrate(fw, iw, q, dq, out):
-    """The configuration q ⊕ dq into out, for vector-space and SO(2) joints.
-
-    As ``pin.integrate``: q + dq for nq = nv = 1; for a continuous joint (cos, sin)
-    rotated by dq, then scaled by (3 - ‖·‖²)/2 (Pinocchio's first-order renormalization).
-    """
-    nj = iw[I_NJ]
-    kinds = iw[iw[O_JKIND]:iw[O_JKIND] + nj]
-    iq = iw[iw[O_JQ]:iw[O_JQ] + nj]
-    iv = iw[iw[O_JV]:iw[O_JV] + nj]
-    for j in range(nj):
-        a, b = iq[j], iv[j]
-        if kinds[j] == VECTOR:
-            out[a] = q[a] + dq[b]
-        else:
-            ca, sa, omega = q[a], q[a + 1], dq[b]
-            c, s = math.cos(omega), math.sin(omega)
-            o0 = c * ca - s * sa
-            o1 = s * ca + c * sa
-            f = (3.0 - (o0 * o0 + o1 * o1)) / 2.0
-            out[a], out[a + 1] = o0 * f, o1 * f
-
-
-@kernel
-def _tau_eff(fw, iw, t, out):
-    """The effective torque τ - f̄(t) into out, for the disturbances the kernel knows."""
-    kind = iw[I_DIST]
-    if kind == DIST_PYTHON:
-        return
-    nv = iw[I_NV]
-    tau = ps.seg(fw, iw, O_TAU, nv)
-    dist = ps.mat(fw, iw[O_DIST], 3, nv)
-    if kind == DIST_NONE:
-        ps.copy(tau, out, nv)
-    elif kind == DIST_CONSTANT:
-        for j in range(nv):
-            out[j] = tau[j] - dist[0, j]
-    elif kind == DIST_SINE1:
-        s = math.sin(dist[1, 0] * t + dist[2, 0])
-        for j in range(nv):
-            out[j] = tau[j] - dist[0, j] * s
-    else:
-        for j in range(nv):
-            out[j] = tau[j] - dist[0, j] * math.sin(dist[1, j] * t + dist[2, j])
 
 
 @kernel
@@ -198,7 +141,7 @@ def begin(ptrs, q_in, v_in, tau_in, t, h, substeps, mu, v_reg, max_residual):
     iw[I_NEV] = 0
     ps.copy(q, ps.seg(fw, iw, O_QB, nq), nq)
     ps.copy(v, ps.seg(fw, iw, O_VB, nv), nv)
-    _tau_eff(fw, iw, t, ps.seg(fw, iw, O_TB, nv))
+    rk4.tau_eff(fw, iw, t, ps.seg(fw, iw, O_TB, nv))
     return 0 if iw[I_NACT] > 0 else FREE
 
 
@@ -215,13 +158,9 @@ def stage(ptrs):
     fw, iw = ps.work(ptrs)
     nv, nq, m = iw[I_NV], iw[I_NQ], iw[I_M]
     s = iw[I_STAGE]
-    q, v = ps.seg(fw, iw, O_Q, nq), ps.seg(fw, iw, O_V, nv)
-    qb, vb, tb = ps.seg(fw, iw, O_QB, nq), ps.seg(fw, iw, O_VB, nv), ps.seg(fw, iw, O_TB, nv)
-    acc = ps.mat(fw, iw[O_AS], 4, nv)
-    a = acc[s]
-    h = fw[F_H]
-    tk = fw[F_T0] + iw[I_SUB] * h
-    fw[F_TK] = tk
+    q, v, vb = ps.seg(fw, iw, O_Q, nq), ps.seg(fw, iw, O_V, nv), ps.seg(fw, iw, O_VB, nv)
+    a = ps.mat(fw, iw[O_AS], 4, nv)[s]
+    fw[F_TK] = fw[F_T0] + iw[I_SUB] * fw[F_H]
     flags = 0
     if iw[I_NACT] > 0:
         code = ps.contact(ptrs, fw, iw, vb)
@@ -257,47 +196,15 @@ def stage(ptrs):
                 return code
     else:
         ps.copy(ps.free_acceleration(ptrs, nv), a, nv)
-    h2 = 0.5 * h
-    dq = ps.seg(fw, iw, O_DQ, nv)
-    v2, v3, v4 = ps.seg(fw, iw, O_V2, nv), ps.seg(fw, iw, O_V3, nv), ps.seg(fw, iw, O_V4, nv)
-    if s == 0:
-        for j in range(nv):
-            v2[j] = v[j] + h2 * a[j]
-            dq[j] = h2 * v[j]
-        _integrate(fw, iw, q, dq, qb)
-        ps.copy(v2, vb, nv)
-        _tau_eff(fw, iw, tk + h2, tb)
-    elif s == 1:
-        for j in range(nv):
-            v3[j] = v[j] + h2 * a[j]
-            dq[j] = h2 * v2[j]
-        _integrate(fw, iw, q, dq, qb)
-        ps.copy(v3, vb, nv)
-    elif s == 2:
-        for j in range(nv):
-            v4[j] = v[j] + h * a[j]
-            dq[j] = h * v3[j]
-        _integrate(fw, iw, q, dq, qb)
-        ps.copy(v4, vb, nv)
-        _tau_eff(fw, iw, tk + h, tb)
-    else:
-        h6 = h / 6.0
-        qn, vn = ps.seg(fw, iw, O_QN, nq), ps.seg(fw, iw, O_VN, nv)
-        for j in range(nv):
-            dq[j] = h6 * (v[j] + 2.0 * (v2[j] + v3[j]) + v4[j])
-            vn[j] = v[j] + h6 * (acc[0, j] + 2.0 * (acc[1, j] + acc[2, j]) + acc[3, j])
-        _integrate(fw, iw, q, dq, qn)
-        if not (math.isfinite(ps.dot(vn, vn, nv)) and math.isfinite(ps.dot(qn, qn, nq))):
-            return NON_FINITE
-        iw[I_SUB] += 1
-        ps.copy(qn, qb, nq)
-        ps.copy(vn, vb, nv)
-        _tau_eff(fw, iw, fw[F_T0] + iw[I_SUB] * h, tb)
+    done = rk4.rk4_step(fw, iw, s, a)
+    if done == NON_FINITE:
+        return NON_FINITE
+    if done:
         if iw[I_UNI] and iw[I_NACT] < m:
             flags |= TOUCH  # Q, V keep the substep's start; the engine checks touch-down
         else:
-            ps.copy(qn, q, nq)
-            ps.copy(vn, v, nv)
+            ps.copy(ps.seg(fw, iw, O_QN, nq), q, nq)
+            ps.copy(ps.seg(fw, iw, O_VN, nv), v, nv)
     iw[I_STAGE] = (s + 1) % 4
     if iw[I_NACT] == 0:
         flags |= FREE
@@ -452,7 +359,7 @@ def ensure_compiled() -> float:
     if kernel.compiled:
         return 0.0
     start = time.perf_counter()
-    ps.ensure_compiled()
+    rk4.ensure_compiled()
     kernel.compile()
     for name, signature in _SIGNATURES.items():
         dispatcher = globals()[name]

@@ -1,29 +1,25 @@
-"""A compliant contact plant (``[plant.contact] kind = "compliant"``): numpy + ``pin.aba``.
+"""A compliant contact plant (``[plant.contact] kind = "compliant"``): the front.
 
 Each surface is a spring-damper that never pulls: with the penetration d_i = φ_i/‖∇φ_i‖
-(φ_i > 0 inside the material) and its rate ḋ_i = D_i ṗ/‖∇φ_i‖, the normal force is
-N_i = max(0, k d_i + c ḋ_i) for d_i > 0 and 0 otherwise. The force of the robot on the
-environment is the rigid plant's F = Dᵀ λ + μ t̂ wᵀ λ with λ_i = N_i/‖∇φ_i‖ (regularized
-Coulomb friction, ``forces.interaction_matrix``), and the unconstrained dynamics
-
-    M(q) q̈ = τ - f̄(t) - C v - g - Jᵀ F        (Eq. 1 with F from the penetration)
-
-are integrated by RK4 on the configuration Lie group (``pin.integrate``), τ held.
+(φ_i > 0 inside the material) and its rate ḋ_i = D_i ṗ/‖∇φ_i‖, N_i = max(0, k d_i + c ḋ_i)
+for d_i > 0, else 0; F = Dᵀ λ + μ t̂ Σ N_i with λ_i = N_i/‖∇φ_i‖, and M q̈ = τ - f̄ - C v
+- g - Jᵀ F (Eq. 1) by RK4 on the Lie group, τ held. :class:`CompliantPlant` checks the
+calls, keeps the events and runs an engine of :mod:`vsc_force.plant.backends.compliant`
+(compiled when it can, numpy otherwise).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ScenarioError, SimulationDiverged
+from ..exceptions import ScenarioError
 from ..model.coordinates import ConstraintCoordinates
-from ..model.robot import LWA as _LWA
 from ..validation import integer, real, vector
-from .contact_geometry import ContactGeometry, tangential_velocity
+from .backends.compliant import CompliantReference, CompliantWorld, compliant_engine
 from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from .front import ContactDynamics, Plant
 
@@ -41,17 +37,16 @@ class CompliantPlant:
             :meth:`consistent_velocity`.
         stiffness: k > 0 [N/m].
         damping: c ≥ 0 [N s/m].
+        jit: None: the compiled engine when it can run the world, else numpy; True:
+            compiled or InvalidInput; False: numpy.
     """
 
-    jit_reason = "the compliant plant has no compiled path yet"
-
-    def __init__(self, rigid: Plant, stiffness: float, damping: float):
+    def __init__(self, rigid: Plant, stiffness: float, damping: float,
+                 jit: bool | None = None):
         self.rigid = rigid
         self.robot, self.frame, self.frame_id = rigid.robot, rigid.frame, rigid.frame_id
         self.surfaces, self.friction = rigid.surfaces, rigid.friction
         self.disturbance = rigid.disturbance
-        self._dist = (None if rigid.disturbance is None or rigid.disturbance.is_zero
-                      else rigid.disturbance)
         self.sliding_regularization = rigid.sliding_regularization
         self.stiffness = real(stiffness, "plant.contact.stiffness", positive=True,
                               error=ScenarioError)
@@ -59,11 +54,21 @@ class CompliantPlant:
                             error=ScenarioError)
         self.unilateral = True
         self._model = rigid.robot.model
+        world = CompliantWorld(
+            model=self._model, frame_id=self.frame_id, surfaces=self.surfaces,
+            friction=self.friction, sliding_regularization=self.sliding_regularization,
+            disturbance=(None if rigid.disturbance is None or rigid.disturbance.is_zero
+                         else rigid.disturbance),
+            stiffness=self.stiffness, damping=self.damping)
+        self._reference = CompliantReference(world)
+        self._engine, self.jit_reason = compliant_engine(world, jit)
         self._data = self._model.createData()
-        self._geometry = ContactGeometry(self.surfaces)
         self.reset()
 
-    path = "numpy"
+    @property
+    def path(self) -> str:
+        """What :meth:`advance` and :meth:`dynamics` run: ``"compiled"`` or ``"numpy"``."""
+        return self._engine.path
 
     @property
     def m(self) -> int:
@@ -90,39 +95,14 @@ class CompliantPlant:
         self.events: list[ContactEvent] = []
         self._active: np.ndarray | None = None
         if q is not None:
-            self._active = self._contact(np.asarray(q, float), np.zeros(self.nv))[0] > 0.0
+            self._active = self._depth(np.asarray(q, float)) > 0.0
 
-    # ------------------------------------------------------------ contact law
-    def _contact(self, q, v):
-        """(d (m) [m], ḋ (m), λ (m), F (3), J (3 x nv), p, ṗ, D, w, κ) at (q, v)."""
-        model, data = self._model, self._data
-        pin.forwardKinematics(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        J = pin.computeFrameJacobian(model, data, q, self.frame_id, _LWA)[:3]
-        p = data.oMf[self.frame_id].translation.copy()
-        pdot = J @ v
-        phi, D, w, kappa = self._geometry.evaluate(p, pdot)
-        d = phi / w
-        ddot = (D @ pdot) / w
-        N = np.where(d > 0.0, np.maximum(0.0, self.stiffness * d + self.damping * ddot), 0.0)
-        lam = N / w
-        F = D.T @ lam
-        pressed = N > 0.0
-        if self.friction and np.any(pressed):
-            vt = tangential_velocity(D[pressed], pdot)
-            that = vt / max(math.sqrt(float(vt @ vt)), self.sliding_regularization)
-            F = F + self.friction * that * float(np.sum(N))
-        return d, ddot, lam, F, J, p, pdot, D, w, kappa, phi
+    def _depth(self, q: np.ndarray) -> np.ndarray:
+        return self._reference.contact(q, np.zeros(self.nv)).d
 
     def penetration(self, q: np.ndarray) -> np.ndarray:
         """max(0, d_i) (m) [m] at q."""
-        return np.maximum(0.0, self._contact(np.asarray(q, float), np.zeros(self.nv))[0])
-
-    def _accel(self, t, q, v, tau):
-        c = self._contact(q, v)
-        tau_eff = tau if self._dist is None else tau - self._dist(t)
-        a = pin.aba(self._model, self._data, q, v, tau_eff - c[4].T @ c[3])
-        return a, c
+        return np.maximum(0.0, self._depth(np.asarray(q, float)))
 
     # ------------------------------------------------------------ public face
     def dynamics(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
@@ -133,69 +113,44 @@ class CompliantPlant:
         Returns:
             The rigid plant's fields; ``residual`` is zero and ``active`` marks the
             surfaces that push.
+
+        Raises:
+            InvalidInput: A shape is wrong or a value is not finite.
+            SimulationDiverged: The dynamics are not finite at this state.
         """
+        t = real(t, "t [s]")
         q, v, tau = self._inputs(q, v, tau)
         T = self.rigid.selection_matrix(T)
-        a, (_, _, lam, F, _, _, pdot, D, _, kappa, phi) = self._accel(t, q, v, tau)
-        pin.forwardKinematics(self._model, self._data, q, v, a)
-        acc = pin.getFrameClassicalAcceleration(self._model, self._data, self.frame_id,
-                                                _LWA).linear
-        out = ContactDynamics(a=a, lam=lam, F=F, f=None if T is None else T @ F,
-                              phi=np.array(phi), phi_dot=D @ pdot, phi_ddot=D @ acc + kappa,
-                              active=lam > 0.0, residual=np.zeros(self.m))
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(F))):
-            raise SimulationDiverged(f"the compliant plant's dynamics are not finite at t = "
-                                     f"{t}", t, (t, q.copy(), v.copy()))
-        return out
+        out = self._engine.dynamics(t, q, v, tau)
+        return out if T is None else replace(out, f=T @ out.F)
 
     def _inputs(self, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        nq, nv = self.rigid.nq, self.rigid.nv
-        return (vector(q, f"q (nq = {nq})", nq), vector(v, f"v (nv = {nv})", nv),
-                vector(tau, f"tau (nv = {nv})", nv))
+        nq, nv = self.nq, self.nv
+        return (np.ascontiguousarray(vector(q, f"q (nq = {nq})", nq)),
+                np.ascontiguousarray(vector(v, f"v (nv = {nv})", nv)),
+                np.ascontiguousarray(vector(tau, f"tau (nv = {nv})", nv)))
 
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
                 substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """RK4 over [t, t + dt] in ``substeps`` steps with τ held (events at substep ends).
 
         Raises:
+            InvalidInput: A shape is wrong, a value is not finite, dt ≤ 0 or substeps < 1.
             SimulationDiverged: The state became non-finite (carries the last finite one).
         """
+        t = real(t, "t [s]")
         q, v, tau = self._inputs(q, v, tau)
         dt = real(dt, "dt", positive=True)
         substeps = integer(substeps, "substeps", minimum=1)
-        h = dt / substeps
-        model = self._model
-        for j in range(substeps):
-            tj = t + j * h
-            a1 = self._accel(tj, q, v, tau)[0]
-            q2 = pin.integrate(model, q, 0.5 * h * v)
-            v2 = v + 0.5 * h * a1
-            a2 = self._accel(tj + 0.5 * h, q2, v2, tau)[0]
-            q3 = pin.integrate(model, q, 0.5 * h * v2)
-            v3 = v + 0.5 * h * a2
-            a3 = self._accel(tj + 0.5 * h, q3, v3, tau)[0]
-            q4 = pin.integrate(model, q, h * v3)
-            v4 = v + h * a3
-            a4 = self._accel(tj + h, q4, v4, tau)[0]
-            q_new = pin.integrate(model, q, (h / 6.0) * (v + 2 * v2 + 2 * v3 + v4))
-            v_new = v + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
-            if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(v_new))):
-                raise SimulationDiverged(
-                    f"simulation diverged at t = {tj:.6g} s in the compliant plant (stiffness "
-                    f"{self.stiffness:g} N/m, substep {h:g} s): the contact may be too stiff "
-                    "for the substep, or the torque chatters", tj, (tj, q.copy(), v.copy()))
-            q, v = q_new, v_new
-            self._record(tj + h, q)
-        return q, v
+        return self._engine.advance(t, q, v, tau, dt, substeps, self._active, self._record)
 
-    def _record(self, t: float, q: np.ndarray) -> None:
-        d = self._contact(q, np.zeros(self.nv))[0]
-        now = d > 0.0
+    def _record(self, t: float, now: np.ndarray) -> None:
+        """The engine's report of the penetrated set at t: events where it changed."""
         before = now if self._active is None else self._active
         for i in np.flatnonzero(now != before):
             self.events.append(ContactEvent(time=float(t), kind=TOUCH_DOWN if now[i]
                                             else LIFT_OFF, constraint=int(i)))
-        self._active = now
+        self._active = np.array(now, dtype=bool)
 
     def project(self, q_guess: np.ndarray, coordinates: ConstraintCoordinates | None = None,
                 keep: Sequence[int] = ()) -> np.ndarray:
@@ -208,9 +163,10 @@ class CompliantPlant:
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """½ vᵀ M v + Σ ½ k d_i² (d_i > 0) [J]: conserved without gravity, damping, friction."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
         M = pin.crba(self._model, self._data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        d = np.maximum(0.0, self._contact(q, v)[0])
+        d = np.maximum(0.0, self._depth(q))
         return float(0.5 * v @ M @ v + 0.5 * self.stiffness * d @ d)
 
 
