@@ -1,6 +1,11 @@
-"""The compliant contact plant of issue 11: energy, static penetration, the rigid limit."""
+"""The compliant contact plant of issue 11: energy, static penetration, the rigid limit.
+
+The closed-form tests run on both engines (``jit``: compiled, numpy).
+"""
 
 from __future__ import annotations
+
+import importlib.util
 
 import numpy as np
 import pytest
@@ -15,16 +20,24 @@ def _ums2(gravity=(0.0, 0.0, 0.0)):
     return Robot.load("ums2", gravity=gravity)
 
 
-def _plant(surfaces, k, c, friction=0.0, gravity=(0.0, 0.0, 0.0), **kw):
+@pytest.fixture(params=[pytest.param(True, marks=pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="numba is not installed")), False],
+    ids=["compiled", "numpy"])
+def jit(request, monkeypatch):
+    monkeypatch.delenv("VSC_FORCE_NO_JIT", raising=False)
+    return request.param
+
+
+def _plant(surfaces, k, c, friction=0.0, gravity=(0.0, 0.0, 0.0), jit=None, **kw):
     rigid = Plant(_ums2(gravity), "tool", surfaces, friction=friction, **kw)
-    return rigid, CompliantPlant(rigid, k, c)
+    return rigid, CompliantPlant(rigid, k, c, jit=jit)
 
 
 @pytest.mark.parametrize("surface, x0", [(Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0]), -0.02),
                                          (Sphere([0.6, 0.0, 0.0], 0.5, side="outside"), 0.08)])
-def test_undamped_frictionless_bounce_conserves_energy(surface, x0):
+def test_undamped_frictionless_bounce_conserves_energy(surface, x0, jit):
     """Energy is conserved to integrator accuracy: the drift is small and falls with h."""
-    _, plant = _plant([surface], 1e5, 0.0)
+    _, plant = _plant([surface], 1e5, 0.0, jit=jit)
 
     def drift(substeps):
         q = np.array([0.0, x0])      # tool at (x0, 0), 2 cm from the surface
@@ -51,10 +64,10 @@ def _settle(plant, q, tau, steps=500, dt=1e-3):
     return q, v
 
 
-def test_static_penetration_is_force_over_stiffness_one_and_two_surfaces():
+def test_static_penetration_is_force_over_stiffness_one_and_two_surfaces(jit):
     k, N = 2e5, 30.0
     n = np.array([1.0, -0.3, 0.0]) / np.linalg.norm([1.0, -0.3, 0.0])
-    _, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])], k, 2000.0)
+    _, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])], k, 2000.0, jit=jit)
     q0 = np.array([0.0, 0.0])
     # The UMS-2's tool Jacobian is constant: p = [q2, q1, 0].
     J = np.array([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]])
@@ -65,7 +78,7 @@ def test_static_penetration_is_force_over_stiffness_one_and_two_surfaces():
     assert np.linalg.norm(dyn.F) == pytest.approx(N, rel=1e-6)
     # A corner of two walls (m = 2): x = 0 and y = 0, pushed with 30 N and 10 N.
     _, corner = _plant([Plane([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]),
-                        Plane([0.0, 0.0, 0.0], [0.0, 1.0, 0.0])], k, 2000.0)
+                        Plane([0.0, 0.0, 0.0], [0.0, 1.0, 0.0])], k, 2000.0, jit=jit)
     q, _ = _settle(corner, q0, J.T @ np.array([30.0, 10.0, 0.0]))
     assert corner.penetration(q) == pytest.approx([30.0 / k, 10.0 / k], rel=1e-6)
 
@@ -95,15 +108,16 @@ def test_tends_to_the_rigid_plant_as_stiffness_grows():
     assert errors[2] < 2e-4
 
 
-def test_dynamics_fields_and_never_pulls():
-    _, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])], 1e5, 1e4)
+def test_dynamics_fields_and_never_pulls(jit):
+    _, plant = _plant([Plane([0.0, 0.0, 0.0], [1.0, 0.0, 0.0])], 1e5, 1e4, jit=jit)
     q = np.array([0.0, 1e-4])                 # 0.1 mm in
     pulling = plant.dynamics(0.0, q, np.array([0.0, -1.0]), np.zeros(2), T=[1.0, 0, 0])
     assert pulling.F.tolist() == [0.0, 0.0, 0.0] and pulling.f.tolist() == [0.0]
     pushing = plant.dynamics(0.0, q, np.zeros(2), np.zeros(2), T=[1.0, 0, 0])
     assert pushing.f[0] == pytest.approx(10.0) and pushing.active.tolist() == [True]
     assert pushing.a[1] == pytest.approx(-10.0 / 10.0)   # the wall pushes the 10 kg arm back
-    assert plant.m == 1 and plant.nq == plant.nv == 2 and plant.path == "numpy"
+    assert plant.m == 1 and plant.nq == plant.nv == 2
+    assert plant.path == ("compiled" if jit else "numpy")
 
 
 @pytest.mark.parametrize("spec, key", [
