@@ -288,7 +288,7 @@ def test_kinematics_match_pinocchio(robots):
 
 @needs_numba
 def test_integration_matches_pin_integrate(robots):
-    from vsc_force.kernels.plant_stage import _integrate
+    from vsc_force.kernels.rk4 import integrate as _integrate
 
     rng = np.random.default_rng(4)
     for name, (_, frame) in ROBOTS.items():

@@ -108,3 +108,34 @@ def test_every_new_key_is_validated(override, key):
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")) as err:
         build_experiment(Scenario.load("ums2_paper", [override]))
     assert "\n" not in str(err.value)
+
+
+class _Reset:
+    def reset(self):
+        pass
+
+
+def _conditioner(**spec):
+    from vsc_force.control.conditioning import ConditionedController, force_input_from_spec
+
+    s = force_input_from_spec(spec, 1, [20.0], [40.0], np.array([0.1]), 0.1)
+    return ConditionedController(_Reset(), s, None, 0.00125)
+
+
+def test_an_outlier_is_held_for_one_sample_then_clamped():
+    """Range [0, 90] N: a one-sample spike reads as the last reading inside the range."""
+    c = _conditioner()
+    seen = [c.condition(np.array([x]))[0] for x in (30.0, 500.0, 31.0, -400.0, 32.0)]
+    assert seen == [30.0, 30.0, 31.0, 31.0, 32.0]
+    assert (c.clamped, c.held) == (2, 2)
+    stuck = _conditioner()                      # a force really above the range: clamped
+    seen = [stuck.condition(np.array([x]))[0] for x in (30.0, 500.0, 500.0, 500.0)]
+    assert seen == [30.0, 30.0, 90.0, 90.0]
+    two = _conditioner(hold_samples=2)
+    assert [two.condition(np.array([x]))[0] for x in (30.0, 500.0, 500.0, 500.0)] == \
+        [30.0, 30.0, 30.0, 90.0]
+    clamp = _conditioner(hold_samples=0)        # the clamp alone
+    assert [clamp.condition(np.array([x]))[0] for x in (30.0, 500.0)] == [30.0, 90.0]
+    for bad in (-1, 0.5, "one"):
+        with pytest.raises(ScenarioError, match=r"controller\.force_input\.hold_samples"):
+            _conditioner(hold_samples=bad)

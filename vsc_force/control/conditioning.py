@@ -1,13 +1,13 @@
 """Controller input conditioning (``[controller.force_input]``) and output limits.
 
-A stage in front of :meth:`VscController.step`: the force reading is clamped to ±range
+A stage in front of :meth:`VscController.step`: a force reading outside the range is
+replaced by the last one inside it for up to ``hold_samples`` samples, then clamped
 (counted), optionally low-passed, and handed to the law (so ε of Eq. 25 sees the
 conditioned reading); the torque is clipped to the actuators' limits; after the step ∫e_f
 is clamped to ±integral_limit (anti-windup) and, while the torque saturates, kept at its
-value before the step (conditional integration). Defaults: range = 2 max|f_d| + 10 N,
-integral_limit = Δ / K_f (so that K_f |∫e_f| ≤ Δ), no filter; a desired force that keeps
-one sign (a push) also bounds the reading at 0 on the other side (a unilateral contact
-cannot pull). See docs/theory.md.
+value before the step (conditional integration). Defaults: range = 2 max|f_d| + 10 N
+(0 on the side a one-signed f_d never reaches), hold_samples = 1, integral_limit = Δ/K_f
+(so that K_f |∫e_f| ≤ Δ), no filter. See docs/theory.md.
 """
 
 from __future__ import annotations
@@ -19,9 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ScenarioError
-from ..validation import real, vector
+from ..validation import integer, real, vector
 
-FORCE_INPUT_KEYS = ("range", "filter_hz", "integral_limit", "conditional_integration")
+FORCE_INPUT_KEYS = ("range", "hold_samples", "filter_hz", "integral_limit",
+                    "conditional_integration")
+DEFAULT_HOLD_SAMPLES = 1
+"""A reading outside the range is an outlier for this many samples (docs/theory.md)."""
 OFF = "none"
 
 
@@ -31,12 +34,15 @@ class ForceInputSpec:
 
     Attributes:
         range: Readings are clamped to [low, high] (two arrays of m) [N]; None: off.
+        hold_samples: A component outside the range is replaced by its last reading
+            inside it for up to this many consecutive samples, then clamped.
         filter_hz: Cut-off of the first-order low-pass on the reading [Hz]; 0: off.
         integral_limit: |∫e_f| ≤ integral_limit (m) [N s]; None: off.
         conditional_integration: Hold ∫e_f while the torque saturates.
     """
 
     range: tuple[np.ndarray, np.ndarray] | None
+    hold_samples: int
     filter_hz: float
     integral_limit: np.ndarray | None
     conditional_integration: bool
@@ -107,6 +113,9 @@ def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
         rng = None if given is None else (-given, given)
     return ForceInputSpec(
         range=rng,
+        hold_samples=integer(spec.get("hold_samples", DEFAULT_HOLD_SAMPLES),
+                             f"{key}.hold_samples", minimum=0, maximum=1000,
+                             error=ScenarioError),
         filter_hz=real(spec.get("filter_hz", 0.0), f"{key}.filter_hz", nonnegative=True,
                        error=ScenarioError),
         integral_limit=limit("integral_limit", default_integral_limit(Kf, boundary_layer)),
@@ -123,7 +132,8 @@ class ConditionedController:
         sample_time: T_s [s] (for the reading filter).
 
     Attributes:
-        clamped: Samples whose reading was clamped to the range.
+        clamped: Samples with a reading outside the range (held or clamped).
+        held: Samples with a component held at its last reading inside the range.
         saturated: Samples whose torque was clipped to the limits.
         samples: Samples run.
     """
@@ -143,15 +153,29 @@ class ConditionedController:
         """Reset the controller, the filter and the counts."""
         self.controller.reset()
         self._y: np.ndarray | None = None
-        self.clamped = self.saturated = self.samples = 0
+        self._inside: np.ndarray | None = None   # the last reading inside the range
+        self._run: np.ndarray | None = None      # consecutive samples outside it
+        self.clamped = self.held = self.saturated = self.samples = 0
         self.last_reading: np.ndarray | None = None
 
     def condition(self, f: np.ndarray) -> np.ndarray:
-        """The reading the law sees: clamped, then filtered (updates the filter state)."""
+        """The reading the law sees: held or clamped, then filtered (updates the state)."""
         f = np.asarray(f, dtype=float).reshape(-1)
         if self.spec.range is not None:
             g = np.clip(f, *self.spec.range)
-            self.clamped += int(np.any(g != f))
+            out = g != f
+            if self._run is None:
+                self._run = np.zeros(f.size, dtype=int)
+            if np.any(out):
+                self.clamped += 1
+                if self.spec.hold_samples and self._inside is not None:
+                    hold = out & (self._run < self.spec.hold_samples)
+                    g = np.where(hold, self._inside, g)
+                    self.held += int(np.any(hold))
+                self._inside = g if self._inside is None else np.where(out, self._inside, g)
+            else:
+                self._inside = g
+            self._run = np.where(out, self._run + 1, 0)
             f = g
         if self._a:
             self._y = f.copy() if self._y is None else self._a * self._y + (1 - self._a) * f
@@ -186,5 +210,6 @@ class ConditionedController:
         """The summary.json entries of the stage."""
         n = max(self.samples, 1)
         return {"force_input_clamped": int(self.clamped),
+                "force_input_held": int(self.held),
                 "force_input_clamped_fraction": self.clamped / n,
                 "torque_saturated_fraction": self.saturated / n}
