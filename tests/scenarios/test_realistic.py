@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from vsc_force.exceptions import ScenarioError
+from vsc_force.kernels.jit import jit_available
 from vsc_force.model.robot import Robot
 from vsc_force.plant.actuators import JointLimits, torque_limits_from_spec
 from vsc_force.scenarios.experiment import build_experiment
@@ -69,11 +70,23 @@ def test_panda_realistic_meets_the_limits():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: rms(f_true - f_d) = 5.8 % of the mean f_d "
-                   "(limit 5 %), from the dips after the 500 N spikes (docs/sensing.md)")
 def test_ums2_realistic_meets_the_limits():
     r = _realistic("ums2_realistic", True)
     assert np.all(np.abs(r.tau) <= np.array([600.0, 300.0]))
+    assert r.summary()["force_input_held"] >= 5                 # the spikes were held
+
+
+def test_ums2_realistic_meets_the_limits_short():
+    """The first 0.5 s (one 500 N spike with seed 0), on the compiled compliant plant."""
+    ex = build_experiment(Scenario.load("ums2_realistic", ["duration=0.5"]))
+    assert ex.plant.path == ("compiled" if jit_available()[0] else "numpy")
+    r = simulate(ex, analyse=False)
+    late = r.t >= 0.1
+    ft, fd = r.f_true[late, 0], r.f_d[late, 0]
+    assert np.all(ft > 0.0) and np.max(np.abs(r.e_p[late])) <= 2e-3
+    assert np.sqrt(np.mean((ft - fd) ** 2)) <= 0.05 * np.mean(fd)
+    assert np.all(np.abs(r.tau) <= np.array([600.0, 300.0]))
+    assert r.summary()["force_input_held"] >= 1
 
 
 def test_torque_and_joint_limits():
