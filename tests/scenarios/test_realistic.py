@@ -89,6 +89,19 @@ def test_ums2_realistic_meets_the_limits_short():
     assert r.summary()["force_input_held"] >= 1
 
 
+def test_conditioning_can_be_switched_off_as_documented():
+    """The override of docs/sensing.md (a boolean inside [controller.force_input])."""
+    off = ('controller.force_input={range = "none", integral_limit = "none", '
+           "conditional_integration = false, hold_samples = 0}")
+    ex = build_experiment(Scenario.load("ums2_realistic", [off, "duration=0.01"]))
+    spec = ex.realism.stage.spec
+    assert spec.range is None and spec.integral_limit is None
+    assert spec.conditional_integration is False and spec.hold_samples == 0
+    with pytest.raises(ScenarioError, match=r"conditional_integration"):
+        build_experiment(Scenario.load("ums2_realistic", [
+            "controller.force_input={conditional_integration = 1}"]))
+
+
 def test_torque_and_joint_limits():
     robot = Robot.load("ums2", gravity=(0.0, -9.8, 0.0))
     assert torque_limits_from_spec("urdf", robot).tolist() == [600.0, 300.0]

@@ -50,8 +50,8 @@ class _TableList:
 class _Table:
     """Marks a table checked by its own builder (disturbance, trajectory, force)."""
 
-    def __init__(self, what: str):
-        self.what = what
+    def __init__(self, what: str, booleans: bool = False):
+        self.what, self.booleans = what, booleans  # booleans: its builder takes some
 
 
 NUMBER = "number"
@@ -113,7 +113,7 @@ SCHEMA: dict[str, Any] = {
         "Ks": NUMBER_OR_NUMBERS,
         "eps1": NUMBER,
         "boundary_layer": NUMBER,
-        "force_input": _Table("force input"),
+        "force_input": _Table("force input", booleans=True),  # conditional_integration
         "osc": _Table("osc_force gain"),              # vsc_force.control.osc_force
         "impedance": _Table("impedance gain"),        # vsc_force.control.impedance
         "bounds": {
@@ -288,7 +288,8 @@ def _validate(data: Mapping, schema: Mapping, path: str = "") -> None:
             if not isinstance(value, Mapping):
                 raise ScenarioError(f"{full}: expected {_article(kind.what)} {kind.what} "
                                     f"table, got {shown(value)}")
-            _no_booleans(value, full)
+            if not kind.booleans:
+                _no_booleans(value, full)
         else:
             _check_leaf(full, kind, value)
 
