@@ -237,11 +237,7 @@ def ensure_compiled() -> float:
     start = time.perf_counter()
     plant_stage.ensure_compiled()
     rk4.ensure_compiled()
-    kernel.compile()
-    for name, signature in _SIGNATURES.items():
-        dispatcher = globals()[name]
-        dispatcher.compile(signature)
-        dispatcher.disable_compile()
+    kernel.compile(_SIGNATURES)
     return time.perf_counter() - start
 
 

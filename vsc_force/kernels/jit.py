@@ -131,8 +131,13 @@ class LazyKernels:
         self._marked[fn.__name__] = options
         return fn
 
-    def compile(self) -> None:
-        """Replace every marked function by its numba dispatcher (once)."""
+    def compile(self, signatures: dict[str, str] | None = None) -> None:
+        """Replace every marked function by its numba dispatcher (once).
+
+        Args:
+            signatures: Entry points compiled now for these numba signatures only and
+                locked (other argument types then raise TypeError).
+        """
         if self.compiled:
             return
         import numba
@@ -143,4 +148,7 @@ class LazyKernels:
                 fn = getattr(ns[name], "py_func", ns[name])
                 ns[name] = numba.njit(cache=True, error_model="numpy", nogil=True,
                                       **options)(fn)
+        for name, signature in (signatures or {}).items():
+            ns[name].compile(signature)
+            ns[name].disable_compile()
         self.compiled = True

@@ -360,11 +360,7 @@ def ensure_compiled() -> float:
         return 0.0
     start = time.perf_counter()
     rk4.ensure_compiled()
-    kernel.compile()
-    for name, signature in _SIGNATURES.items():
-        dispatcher = globals()[name]
-        dispatcher.compile(signature)
-        dispatcher.disable_compile()
+    kernel.compile(_SIGNATURES)
     return time.perf_counter() - start
 
 

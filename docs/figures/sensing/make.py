@@ -13,6 +13,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from vsc_force.exceptions import SimulationDiverged
 from vsc_force.scenarios.experiment import build_experiment
 from vsc_force.scenarios.schema import Scenario
 from vsc_force.scenarios.simulation import simulate
@@ -28,7 +29,12 @@ def main(name: str) -> None:
     fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     for label, over in RUNS.items():
         ex = build_experiment(Scenario.load(name, over))
-        r = simulate(ex, analyse=False)
+        try:
+            r = simulate(ex, analyse=False)
+        except SimulationDiverged as err:  # e.g. without conditioning: reported, not drawn
+            out[label] = {"diverged_at_s": float(err.time)}
+            print(label, out[label], flush=True)
+            continue
         t, ft, fd = r.t, r.f_true[:, 0], r.f_d[:, 0]
         mask = t >= 0.1
         if "ums2" in name:
@@ -42,7 +48,9 @@ def main(name: str) -> None:
                       "max_tau_over_limit": float(np.max(np.abs(r.tau) / lim)),
                       "max_penetration_mm": 1e3 * float(r.penetration.max()),
                       "spikes": r.summary()["sensor_spikes"],
-                      "clamped": r.summary()["force_input_clamped"]}
+                      "clamped": r.summary()["force_input_clamped"],
+                      "held": r.summary()["force_input_held"],
+                      "contact_events": len(ex.plant.events)}
         print(label, out[label], flush=True)
         if label == "vsc":
             ax[0].plot(t, r.f[:, 0], lw=0.5, label="f (read)")
