@@ -203,3 +203,23 @@ def test_environment_variable_selects_the_numpy_engine(monkeypatch):
     monkeypatch.setenv(NO_JIT_VARIABLE, "1")
     plant = _ums2_plant(1e5, 0.0, None)
     assert plant.path == "numpy" and NO_JIT_VARIABLE in plant.jit_reason
+
+
+@pytest.mark.parametrize("jit", [pytest.param(True, marks=needs_numba), False])
+def test_copies_have_their_own_engine(jit):
+    """A pickled or deep-copied plant runs on its own buffers, with the same results."""
+    import copy
+    import pickle
+
+    plant = _ums2_plant(1e5, 200.0, jit)
+    q, v, tau = np.array([0.0, 1e-4]), np.array([0.1, 0.2]), np.array([0.0, 20.0])
+    plant.reset(q)
+    ref = plant.advance(0.0, q, v, tau, DT, 4)
+    for twin in (copy.deepcopy(plant), pickle.loads(pickle.dumps(plant))):
+        assert twin.path == plant.path
+        if jit:
+            assert twin._engine.kernel.ptrs[-4] != plant._engine.kernel.ptrs[-4]  # own fw
+        twin.reset(q)
+        out = twin.advance(0.0, q, v, tau, DT, 4)
+        assert np.array_equal(out[0], ref[0]) and np.array_equal(out[1], ref[1])
+    assert np.array_equal(plant.advance(0.0, q, v, tau, DT, 4)[1], ref[1])

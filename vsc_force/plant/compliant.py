@@ -60,10 +60,26 @@ class CompliantPlant:
             disturbance=(None if rigid.disturbance is None or rigid.disturbance.is_zero
                          else rigid.disturbance),
             stiffness=self.stiffness, damping=self.damping)
+        self._world = world
         self._reference = CompliantReference(world)
         self._engine, self.jit_reason = compliant_engine(world, jit)
         self._data = self._model.createData()
         self.reset()
+
+    def __getstate__(self):
+        # The compiled engine holds addresses into its own buffers: a copy (deepcopy,
+        # pickle) builds its own engine.
+        state = self.__dict__.copy()
+        state["_engine"] = self._engine.path
+        return state
+
+    def __setstate__(self, state):
+        path = state.pop("_engine")
+        self.__dict__.update(state)
+        self._engine, reason = compliant_engine(self._world,
+                                                None if path == "compiled" else False)
+        if path == "compiled" and reason:  # e.g. unpickled where numba is missing
+            self.jit_reason = reason
 
     @property
     def path(self) -> str:
