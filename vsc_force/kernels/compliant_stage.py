@@ -21,7 +21,6 @@ from . import primitives as prim
 from .jit import LazyKernels
 from .plant_layout import (
     BAD_V,
-    F_ACC,
     F_E,
     F_H,
     F_MU,
@@ -45,7 +44,6 @@ from .plant_layout import (
     O_DPHIDD,
     O_IDX,
     O_J,
-    O_KAP,
     O_PHI,
     O_Q,
     O_QN,
@@ -199,21 +197,8 @@ def evaluate(ptrs, cw, v):
     code = accel(ptrs, fw, iw, cw, v, a)
     if code:
         return code
-    a0 = ps.free_acceleration(ptrs, nv)
-    J = ps.mat(fw, iw[O_J], 3, nv)
-    D = ps.mat(fw, iw[O_D], m, 3)
-    kappa = ps.seg(fw, iw, O_KAP, m)
-    pdot, acc = fw[F_PDOT:F_PDOT + 3], fw[F_ACC:F_ACC + 3]
-    pddot = fw[F_TH:F_TH + 3]  # t̂ is no longer needed
-    for r in range(3):
-        f = 0.0
-        for c in range(nv):
-            f += J[r, c] * (a[c] - a0[c])
-        pddot[r] = acc[r] + f
-    phid, phidd = ps.seg(fw, iw, O_DPHID, m), ps.seg(fw, iw, O_DPHIDD, m)
-    for i in range(m):
-        phid[i] = prim.dot3(D[i], pdot)
-        phidd[i] = prim.dot3(D[i], pddot) + kappa[i]
+    phidd = ps.seg(fw, iw, O_DPHIDD, m)
+    ps.rates(fw, iw, a, ps.free_acceleration(ptrs, nv), ps.seg(fw, iw, O_DPHID, m), phidd)
     ok = (ps.finite(a, nv) and ps.finite(ps.seg(fw, iw, O_DF, 3), 3)
           and ps.finite(phidd, m))
     return 0 if ok else NON_FINITE

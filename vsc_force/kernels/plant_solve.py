@@ -460,3 +460,21 @@ def free_acceleration(ptrs, nv):
 def inverse_mass(ptrs, nv):
     """M⁻¹ of the last ``pin.computeMinverse`` (``data.Minv``, upper triangle), in place."""
     return _carray(_voidptr(ptrs[P_MINV]), (nv, nv), np.float64)
+
+
+@kernel
+def rates(fw, iw, a, a0, phid, phidd):
+    """Φ̇ = D ṗ and Φ̈ = D p̈ + κ, p̈ = p̈_free + J (q̈ - q̈_free), after :func:`contact`."""
+    nv, m = iw[I_NV], iw[I_M]
+    J, D = mat(fw, iw[O_J], 3, nv), mat(fw, iw[O_D], m, 3)
+    kappa = seg(fw, iw, O_KAP, m)
+    pdot, acc = fw[F_PDOT:F_PDOT + 3], fw[F_ACC:F_ACC + 3]
+    pddot = fw[F_TH:F_TH + 3]  # t̂ is no longer needed
+    for r in range(3):
+        f = 0.0
+        for c in range(nv):
+            f += J[r, c] * (a[c] - a0[c])
+        pddot[r] = acc[r] + f
+    for i in range(m):
+        phid[i] = prim.dot3(D[i], pdot)
+        phidd[i] = prim.dot3(D[i], pddot) + kappa[i]

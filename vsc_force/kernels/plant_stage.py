@@ -18,7 +18,6 @@ import pinocchio as pin
 from ..model.disturbances import Disturbance
 from . import layout, rk4
 from . import plant_solve as ps
-from . import primitives as prim
 from .jit import LazyKernels
 from .layout import DIST_NONE, DIST_PYTHON, SURFACE_FAILURES
 from .plant_layout import (
@@ -27,7 +26,6 @@ from .plant_layout import (
     BAD_TAU,
     BAD_V,
     DIVERGED,
-    F_ACC,
     F_FP,
     F_H,
     F_INFOF,
@@ -36,7 +34,6 @@ from .plant_layout import (
     F_LAM,
     F_MAXRES,
     F_MU,
-    F_PDOT,
     F_SGN,
     F_T0,
     F_TH,
@@ -74,7 +71,6 @@ from .plant_layout import (
     O_EVF,
     O_IDX,
     O_J,
-    O_KAP,
     O_PHI,
     O_Q,
     O_QB,
@@ -251,9 +247,6 @@ def evaluate(ptrs, v, mask, resolve, mu, v_reg):
     phi = ps.seg(fw, iw, O_PHI, m)
     D = ps.mat(fw, iw[O_D], m, 3)
     w = ps.seg(fw, iw, O_W, m)
-    kappa = ps.seg(fw, iw, O_KAP, m)
-    J = ps.mat(fw, iw[O_J], 3, nv)
-    pdot, acc = fw[F_PDOT:F_PDOT + 3], fw[F_ACC:F_ACC + 3]
     lam_k, sgn, th = fw[F_LAM:F_LAM + 3], fw[F_SGN:F_SGN + 3], fw[F_TH:F_TH + 3]
     lam = ps.seg(fw, iw, O_DLAM, m)
     F = ps.seg(fw, iw, O_DF, 3)
@@ -281,16 +274,9 @@ def evaluate(ptrs, v, mask, resolve, mu, v_reg):
                 c += (w[idx[r]] * sgn[r]) * lam_k[r]
             for j in range(3):
                 F[j] = F[j] + fw[F_MU] * th[j] * c
-    pddot = fw[F_TH:F_TH + 3]  # t̂ is no longer needed
-    for r in range(3):
-        f = 0.0
-        for c in range(nv):
-            f += J[r, c] * (a[c] - a0[c])
-        pddot[r] = acc[r] + f
+    ps.rates(fw, iw, a, a0, phid, phidd)
     kd, kp = fw[F_KD], fw[F_KP]
     for i in range(m):
-        phid[i] = prim.dot3(D[i], pdot)
-        phidd[i] = prim.dot3(D[i], pddot) + kappa[i]
         target = -kd * phid[i] - kp * phi[i]
         res[i] = phidd[i] - target if enforced[i] else 0.0
     outputs = (a, lam, F, phid, phidd, res)
