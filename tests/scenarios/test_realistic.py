@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from vsc_force.exceptions import ScenarioError
+from vsc_force.kernels.jit import jit_available
 from vsc_force.model.robot import Robot
 from vsc_force.plant.actuators import JointLimits, torque_limits_from_spec
 from vsc_force.scenarios.experiment import build_experiment
@@ -69,11 +70,36 @@ def test_panda_realistic_meets_the_limits():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: rms(f_true - f_d) = 5.8 % of the mean f_d "
-                   "(limit 5 %), from the dips after the 500 N spikes (docs/sensing.md)")
 def test_ums2_realistic_meets_the_limits():
     r = _realistic("ums2_realistic", True)
     assert np.all(np.abs(r.tau) <= np.array([600.0, 300.0]))
+    assert r.summary()["force_input_held"] >= 5                 # the spikes were held
+
+
+def test_ums2_realistic_meets_the_limits_short():
+    """The first 0.5 s (one 500 N spike with seed 0), on the compiled compliant plant."""
+    ex = build_experiment(Scenario.load("ums2_realistic", ["duration=0.5"]))
+    assert ex.plant.path == ("compiled" if jit_available()[0] else "numpy")
+    r = simulate(ex, analyse=False)
+    late = r.t >= 0.1
+    ft, fd = r.f_true[late, 0], r.f_d[late, 0]
+    assert np.all(ft > 0.0) and np.max(np.abs(r.e_p[late])) <= 2e-3
+    assert np.sqrt(np.mean((ft - fd) ** 2)) <= 0.05 * np.mean(fd)
+    assert np.all(np.abs(r.tau) <= np.array([600.0, 300.0]))
+    assert r.summary()["force_input_held"] >= 1
+
+
+def test_conditioning_can_be_switched_off_as_documented():
+    """The override of docs/sensing.md (a boolean inside [controller.force_input])."""
+    off = ('controller.force_input={range = "none", integral_limit = "none", '
+           "conditional_integration = false, hold_samples = 0}")
+    ex = build_experiment(Scenario.load("ums2_realistic", [off, "duration=0.01"]))
+    spec = ex.realism.stage.spec
+    assert spec.range is None and spec.integral_limit is None
+    assert spec.conditional_integration is False and spec.hold_samples == 0
+    with pytest.raises(ScenarioError, match=r"conditional_integration"):
+        build_experiment(Scenario.load("ums2_realistic", [
+            "controller.force_input={conditional_integration = 1}"]))
 
 
 def test_torque_and_joint_limits():
@@ -108,3 +134,34 @@ def test_every_new_key_is_validated(override, key):
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")) as err:
         build_experiment(Scenario.load("ums2_paper", [override]))
     assert "\n" not in str(err.value)
+
+
+class _Reset:
+    def reset(self):
+        pass
+
+
+def _conditioner(**spec):
+    from vsc_force.control.conditioning import ConditionedController, force_input_from_spec
+
+    s = force_input_from_spec(spec, 1, [20.0], [40.0], np.array([0.1]), 0.1)
+    return ConditionedController(_Reset(), s, None, 0.00125)
+
+
+def test_an_outlier_is_held_for_one_sample_then_clamped():
+    """Range [0, 90] N: a one-sample spike reads as the last reading inside the range."""
+    c = _conditioner()
+    seen = [c.condition(np.array([x]))[0] for x in (30.0, 500.0, 31.0, -400.0, 32.0)]
+    assert seen == [30.0, 30.0, 31.0, 31.0, 32.0]
+    assert (c.clamped, c.held) == (2, 2)
+    stuck = _conditioner()                      # a force really above the range: clamped
+    seen = [stuck.condition(np.array([x]))[0] for x in (30.0, 500.0, 500.0, 500.0)]
+    assert seen == [30.0, 30.0, 90.0, 90.0]
+    two = _conditioner(hold_samples=2)
+    assert [two.condition(np.array([x]))[0] for x in (30.0, 500.0, 500.0, 500.0)] == \
+        [30.0, 30.0, 30.0, 90.0]
+    clamp = _conditioner(hold_samples=0)        # the clamp alone
+    assert [clamp.condition(np.array([x]))[0] for x in (30.0, 500.0)] == [30.0, 90.0]
+    for bad in (-1, 0.5, "one"):
+        with pytest.raises(ScenarioError, match=r"controller\.force_input\.hold_samples"):
+            _conditioner(hold_samples=bad)
