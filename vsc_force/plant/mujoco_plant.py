@@ -100,6 +100,7 @@ class MujocoPlant:
         self._geom_index = {g: i for i, g in enumerate(self.world.surface_geoms)}
         self._pin_data = robot.model.createData()
         self._jac = np.zeros((3, robot.nv))
+        self._jdot = np.zeros((3, robot.nv))
         self._f6 = np.zeros(6)
         self.force_listener: ForceListener | None = None
         self.reset()
@@ -187,6 +188,41 @@ class MujocoPlant:
                 F += world
         return normal, F
 
+    def _restore_bias(self, present, ids) -> None:
+        """Add the contact point's velocity-product acceleration to MuJoCo's reference.
+
+        MuJoCo imposes its soft contact on J q̈ (``efc_aref`` = -b J v - k r) and leaves out
+        J̇ v and the surface's curvature, so a contact point whose path curves away from
+        the surface (an arm sweeping a plane) settles at the depth (R f - c)/k with c the
+        omitted separating acceleration, and lifts off once c > R f (R: MuJoCo's
+        regularizer): 49 lift-offs on kinova_plane, c = 0.05 m/s² against R f = 0.026
+        m/s² (docs/mujoco.md). With c = -(D J̇ v + ṗᵀ∇²φ ṗ)/‖∇φ‖ per surface (φ > 0
+        in the material, Φ̈ = D p̈ + κ) subtracted from the reference of each of its
+        contact rows' normal part, the target holds for the true distance.
+        """
+        d = self._data
+        if not np.any(present):
+            return
+        mj, m = self._mj, self.world.model
+        mj.mj_jacDot(m, d, self._jdot, None, d.site_xpos[self.world.site],
+                     self.world.body)
+        pdot = self._jac_site() @ d.qvel
+        _, D, w, kappa = self._geometry.evaluate(np.array(d.site_xpos[self.world.site]),
+                                                   pdot)
+        c = -(D @ (self._jdot @ d.qvel) + kappa) / w
+        elliptic = m.opt.cone == int(self._mj.mjtCone.mjCONE_ELLIPTIC)
+        for i in np.flatnonzero(present):
+            for k in ids[i]:
+                dim, start = int(d.contact.dim[k]), int(d.contact.efc_address[k])
+                if start < 0:
+                    continue
+                rows = 1 if (dim == 1 or elliptic) else 2 * (dim - 1)
+                d.efc_aref[start:start + rows] -= c[i]
+
+    def _jac_site(self) -> np.ndarray:
+        self._mj.mj_jacSite(self.world.model, self._data, self._jac, None, self.world.site)
+        return self._jac
+
     def _direction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
         """(J (3 x nv), μ t̂ (3)): explicit friction per newton of total normal force.
 
@@ -194,8 +230,7 @@ class MujocoPlant:
         t̂ = v_t / max(‖v_t‖, v_reg) with v_t the part of ṗ = J v tangent to the present
         contacts: the rigid plant's law (``forces.interaction_matrix``).
         """
-        J = self._jac
-        self._mj.mj_jacSite(self.world.model, self._data, J, None, self.world.site)
+        J = self._jac_site()
         if not (self.explicit and self.friction) or not np.any(present):
             return J, np.zeros(3)
         vt = tangential_velocity(normals[present], J @ self._data.qvel)
@@ -246,6 +281,7 @@ class MujocoPlant:
         t = float(d.time)
         mj.mj_step1(m, d)  # position and velocity stages, collision
         present, ids, normals = self._contacts()
+        self._restore_bias(present, ids)
         J, direction = self._direction(present, normals)
         F = self._accelerate(t, tau, ids, J, direction)[1]
         mj.mj_Euler(m, d)
@@ -329,6 +365,7 @@ class MujocoPlant:
         mj.mj_fwdPosition(m, d)
         mj.mj_fwdVelocity(m, d)
         present, ids, normals = self._contacts()
+        self._restore_bias(present, ids)
         J, direction = self._direction(present, normals)
         normal, F = self._accelerate(t, tau, ids, J, direction)
         a = np.array(d.qacc)
