@@ -27,7 +27,7 @@ from vsc_force.plant.mujoco_model import (
 from vsc_force.plant.mujoco_plant import MujocoPlant
 from vsc_force.scenarios.experiment import build_experiment
 from vsc_force.scenarios.results import ARRAY_KEYS, SUMMARY_KEYS
-from vsc_force.scenarios.schema import Scenario
+from vsc_force.scenarios.schema import Scenario, builtin_names
 from vsc_force.scenarios.simulation import simulate
 
 WALL = Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])  # the UMS-2's true wall, x - 0.3 y = 0
@@ -243,12 +243,7 @@ def test_short_closed_loop_agrees_with_the_rigid_plant(tmp_path):
     assert html.stat().st_size > 0
 
 
-KINOVA_BOUNCES = pytest.mark.xfail(strict=True, reason=(
-    "measured: on MuJoCo the Kinova's tool bounces off the plane for 1.55 s < t < 2.5 s "
-    "(46 lift-offs, rms e_f 1.6 N against 0.17 N), with friction 0 too and at half the "
-    "timestep; the cause is not found (docs/mujoco.md)"))
-BUILTINS = ["ums2_paper", "ums2_paper_reaching", "panda_tilted_plane", "panda_groove",
-            "ur5_sphere", pytest.param("kinova_plane", marks=KINOVA_BOUNCES)]
+BUILTINS = builtin_names()  # kinova_plane too: its lift-offs were MuJoCo's J̇ v omission
 
 
 @pytest.mark.slow

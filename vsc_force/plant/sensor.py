@@ -152,6 +152,14 @@ class ForceSensor:
         self._y = lowpass_step(self._y, self._u, F_end, h, self.omega)
         self._u = F_end.copy()
 
+    def hold(self, F: np.ndarray, h: float) -> None:
+        """Advance the low-pass over h with the true force held at F (an engine step's)."""
+        F = np.asarray(F, dtype=float)
+        if self._y is None:
+            self._y = F.copy()
+        self._y = lowpass_step(self._y, F, F, h, self.omega)
+        self._u = F.copy()
+
     def filtered(self, F_true: np.ndarray) -> np.ndarray:
         """The world force the sensor sees at the sample: filtered, or the true one."""
         if not self.filters or self._y is None:
@@ -200,9 +208,35 @@ def advance_sampling(plant, sensor: ForceSensor | None, t: float, q: np.ndarray,
     """
     if sensor is None or not sensor.filters:
         return plant.advance(t, q, v, tau, dt, substeps)
+    if hasattr(plant, "force_listener"):  # MuJoCo: the force of each of its own steps
+        return _advance_listening(plant, sensor, t, q, v, tau, dt, substeps)
     h = dt / substeps
     sensor.start_interval(plant.dynamics(t, q, v, tau).F)
     for j in range(substeps):
         q, v = plant.advance(t + j * h, q, v, tau, h, 1)
         sensor.substep(plant.dynamics(t + (j + 1) * h, q, v, tau).F, h)
     return q, v
+
+
+def _advance_listening(plant, sensor: ForceSensor, t, q, v, tau, dt, substeps):
+    """``plant.advance`` with the low-pass fed the force of every engine step.
+
+    An engine that holds its contact force over each of its steps (MuJoCo's semi-implicit
+    Euler) reports it through ``plant.force_listener(t, F)``; the filter then takes the
+    exact step of a held input, y ← e^{-ω h} y + (1 - e^{-ω h}) F, for each of them. A
+    listener already set (a benchmark's) still hears every step.
+    """
+    previous = plant.force_listener
+    steps = max(1, round(dt / plant.timestep))
+    h = dt / steps
+
+    def hear(t_step: float, F: np.ndarray) -> None:
+        sensor.hold(F, h)
+        if previous is not None:
+            previous(t_step, F)
+
+    plant.force_listener = hear
+    try:
+        return plant.advance(t, q, v, tau, dt, substeps)
+    finally:
+        plant.force_listener = previous
