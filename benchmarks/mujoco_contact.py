@@ -1,7 +1,7 @@
 """Issue 12's acceptance of ``friction = "contact"``: MuJoCo's own friction, the realistic sensor.
 
     PYTHONPATH=$PWD python benchmarks/mujoco_contact.py [--scenarios a,b] [--duration s]
-        [--json out.json]
+        [--friction contact|explicit] [--json out.json]
 
 Each scenario runs on MuJoCo with ``plant.mujoco.friction = "contact"``, the sensor of the
 realistic scenarios (0.3 N noise, 0.2 N bias, one sample of delay, 500 Hz bandwidth fed by
@@ -32,9 +32,9 @@ SETTLE = 0.2   # [s]
 EXCUSED = {"ums2": (1.9, 2.1)}  # [s] the UMS-2's force reversal window (issue 12)
 
 
-def overrides(duration: float | None = None) -> list[str]:
-    """The ``--set`` list of the contact-mode acceptance runs."""
-    out = ["plant.engine=mujoco", "plant.mujoco.friction=contact", *REALISTIC_SENSOR]
+def overrides(duration: float | None = None, friction: str = "contact") -> list[str]:
+    """The ``--set`` list of the acceptance runs (``friction``: plant.mujoco.friction)."""
+    out = ["plant.engine=mujoco", f"plant.mujoco.friction={friction}", *REALISTIC_SENSOR]
     return out + ([f"duration={duration}"] if duration else [])
 
 
@@ -85,12 +85,12 @@ def acceptance(result, experiment, steps: np.ndarray) -> dict:
     return out
 
 
-def run(name: str, duration: float | None = None) -> dict:
+def run(name: str, duration: float | None = None, friction: str = "contact") -> dict:
     """One scenario's acceptance numbers, or the error that stopped it (a divergence)."""
     from vsc_force.scenarios.simulation import simulate
 
     try:
-        ex = build_experiment(Scenario.load(name, overrides(duration)))
+        ex = build_experiment(Scenario.load(name, overrides(duration, friction)))
         steps: list[np.ndarray] = []
         ex.plant.force_listener = lambda _t, F: steps.append(F.copy())
         result = simulate(ex, analyse=False)
@@ -104,6 +104,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", default=",".join(builtin_names()))
     ap.add_argument("--duration", type=float, default=None)
+    ap.add_argument("--friction", default="contact", choices=["contact", "explicit"])
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
@@ -111,7 +112,7 @@ def main() -> None:
           "max τ/limit | lift-offs | pen. [mm] | pass |")
     print("|" + "---|" * 7)
     for name in args.scenarios.split(","):
-        r = run(name, args.duration)
+        r = run(name, args.duration, args.friction)
         rows.append({"scenario": name, **r})
         if "error" in r:
             print(f"| {name} | error: {r['error']} | | | | | no |", flush=True)
