@@ -71,6 +71,42 @@ def run_rigid(robot: Robot, duration: float) -> dict:
     return out
 
 
+POINT_MASS = """<mujoco><option timestep="0.0003125" cone="{cone}"/><worldbody>
+<geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
+<body pos="0 0 0.001"><joint type="slide" axis="1 0 0"/><joint type="slide" axis="0 0 1"/>
+<geom name="ball" type="sphere" size="0.001" mass="10" contype="0" conaffinity="0"/></body>
+</worldbody><contact><pair geom1="ball" geom2="floor" condim="3" friction="0.2 0.2 0 0 0"
+solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2"/></contact></mujoco>"""
+
+
+def run_point_mass(cone: str, duration: float) -> dict:
+    """A bare MJCF point mass sliding on a floor, without the robot or the project's code.
+
+    10 kg, 300 N down (gravity included), 80 N along, μ = 0.2, the plant's solref/solimp.
+    """
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(POINT_MASS.format(cone=cone))
+    d = mujoco.MjData(m)
+    d.qvel[0] = 0.2
+    f6, forces = np.zeros(6), []
+    for _ in range(round(duration / m.opt.timestep)):
+        d.qfrc_applied[:] = [80.0, -300.0 + 10.0 * 9.81]
+        mujoco.mj_step(m, d)
+        F = np.zeros(3)
+        for c in range(d.ncon):
+            mujoco.mj_contactForce(m, d, c, f6)
+            F += d.contact.frame[c].reshape(3, 3).T @ f6[:3]
+        forces.append(F)
+    fn = np.array(forces)[:, 2]
+    ft = np.abs(np.array(forces)[:, 0])
+    pushing = fn > 1.0
+    return {"hop_fraction": float(np.mean(~pushing)), "mean": float(np.mean(fn)),
+            "max": float(np.max(fn)), "std": float(np.std(fn)),
+            "friction_ratio": float(np.mean(ft[pushing] / fn[pushing])),
+            "speed": float(d.qvel[0])}
+
+
 CASES = [
     ("explicit", {}),
     ("contact, pyramidal", {"friction": "contact"}),
@@ -94,6 +130,9 @@ def main() -> None:
     for label, spec in CASES:
         rows.append((f"MuJoCo {label}", run_mujoco(robot, MujocoOptions(**spec),
                                                    args.duration)))
+    for cone in ("pyramidal", "elliptic"):
+        rows.append((f"bare MJCF point mass, {cone} (no robot)", run_point_mass(
+            cone, args.duration)))
     for label, r in rows:
         print(f"| {label} | {100 * r['hop_fraction']:.1f} % | {r['mean']:.2f} | "
               f"{r['max']:.1f} | {r['std']:.2f} | {r['friction_ratio']:.3f} | "
