@@ -237,10 +237,11 @@ class _Ramp(Trajectory):
 @needs_numba
 def test_trajectory_kernel_matches_python(stroke_table):
     from vsc_force.kernels import layout
-    from vsc_force.kernels import step_kernels as kernels
+    from vsc_force.kernels import step_kernels
+    from vsc_force.kernels import trajectory_kernels as kernels
     from vsc_force.kernels.packing import _trajectory
 
-    kernels.ensure_compiled()
+    step_kernels.ensure_compiled()
 
     trajectories = [
         Cosine([0.1, -0.2], [0.3, 0.1], [1.0, 2.5], [0.0, 0.4]),

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 from . import primitives as prim
+from . import trajectory_kernels as traj
 from .jit import LazyKernels
 from .layout import (
     INPUT_MAX,
@@ -24,12 +25,6 @@ from .layout import (
     PSI_POSITION,
     SURF_STRIDE,
     SURFACE_OK,
-    TRAJ_CIRCLE,
-    TRAJ_CONSTANT,
-    TRAJ_COSINE,
-    TRAJ_EXTERNAL,
-    TRAJ_MINJERK,
-    TRAJ_TABLE,
     Layout,
 )
 
@@ -116,112 +111,6 @@ def matrix_to_rpy(R, out):
         roll = roll + pi if roll < 0.0 else roll - pi
         yaw -= pi
     out[0], out[1], out[2] = roll, pitch, yaw
-
-
-@kernel
-def _smooth_step(tau):
-    """h(τ) = 10τ³ - 15τ⁴ + 6τ⁵ and its first two derivatives in τ."""
-    return (10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4,
-            60 * tau - 180 * tau**2 + 120 * tau**3)
-
-
-@kernel
-def trajectory(t, ipar, fpar, rec, o, x, dx, ddx):
-    """Value and two derivatives of a packed trajectory.
-
-    ipar[rec:] holds (kind, dim, i0, i1), fpar[o:] the shift (dim) and then the base's
-    parameters (``Trajectory.kernel_record``).
-    """
-    kind = ipar[rec]
-    dim = ipar[rec + 1]
-    if kind == TRAJ_EXTERNAL:
-        return
-    b = o + dim  # the base's parameters follow the shift
-    if kind == TRAJ_COSINE:
-        for i in range(dim):
-            a, w = fpar[b + dim + i], fpar[b + 2 * dim + i]
-            arg = w * t + fpar[b + 3 * dim + i]
-            c, s = math.cos(arg), math.sin(arg)
-            x[i] = fpar[b + i] + a * c
-            dx[i] = -a * w * s
-            ddx[i] = -a * w * w * c
-    elif kind == TRAJ_CONSTANT:
-        for i in range(dim):
-            x[i] = fpar[b + i]
-            dx[i] = 0.0
-            ddx[i] = 0.0
-    elif kind == TRAJ_CIRCLE:
-        radius, period = fpar[b + dim], fpar[b + dim + 1]
-        phase, ramp = fpar[b + dim + 2], fpar[b + dim + 3]
-        w = 2 * math.pi / period
-        if t <= 0.0 and ramp > 0.0:
-            th, dth, ddth = phase, 0.0, 0.0
-        elif t >= ramp or ramp == 0.0:
-            th, dth, ddth = phase + w * (t - 0.5 * ramp), w, 0.0
-        else:
-            tau = t / ramp
-            th = phase + w * ramp * (2.5 * tau**4 - 3 * tau**5 + tau**6)
-            h, dh, _ = _smooth_step(tau)
-            dth = w * h
-            ddth = w * dh / ramp
-        for i in range(dim):
-            x[i] = fpar[b + i]
-            dx[i] = 0.0
-            ddx[i] = 0.0
-        i, j = ipar[rec + 2], ipar[rec + 3]
-        c, s = math.cos(th), math.sin(th)
-        x[i] += radius * c
-        x[j] += radius * s
-        dx[i], dx[j] = -radius * s * dth, radius * c * dth
-        ddx[i] = -radius * c * dth * dth - radius * s * ddth
-        ddx[j] = -radius * s * dth * dth + radius * c * ddth
-    elif kind == TRAJ_MINJERK:
-        duration, t0 = fpar[b + 2 * dim], fpar[b + 2 * dim + 1]
-        tau = (t - t0) / duration
-        for i in range(dim):
-            start, goal = fpar[b + i], fpar[b + dim + i]
-            if tau <= 0:
-                x[i], dx[i], ddx[i] = start, 0.0, 0.0
-            elif tau >= 1:
-                x[i], dx[i], ddx[i] = goal, 0.0, 0.0
-            else:
-                h, dh, ddh = _smooth_step(tau)
-                d = goal - start
-                x[i] = start + d * h
-                dx[i] = d * (dh / duration)
-                ddx[i] = d * (ddh / duration**2)
-    elif kind == TRAJ_TABLE:
-        # A cubic spline as scipy's PPoly: breakpoints x_k, coefficients c[k, i, :] of
-        # (t - x_i)^(3-k); held constant outside [x_0, x_K-1] (Table.__call__).
-        nb = ipar[rec + 2]
-        lo, hi = fpar[b], fpar[b + nb - 1]
-        outside = t <= lo or t >= hi
-        tc = min(max(t, lo), hi)
-        k = 0
-        top = nb - 2
-        while k < top:  # binary search of x_k <= tc < x_k+1 (last interval at hi)
-            mid = (k + top + 1) // 2
-            if fpar[b + mid] <= tc:
-                k = mid
-            else:
-                top = mid - 1
-        s = tc - fpar[b + k]
-        c0 = b + nb
-        stride = (nb - 1) * dim
-        for i in range(dim):
-            a3 = fpar[c0 + k * dim + i]
-            a2 = fpar[c0 + stride + k * dim + i]
-            a1 = fpar[c0 + 2 * stride + k * dim + i]
-            a0 = fpar[c0 + 3 * stride + k * dim + i]
-            x[i] = ((a3 * s + a2) * s + a1) * s + a0
-            if outside:
-                dx[i] = 0.0
-                ddx[i] = 0.0
-            else:
-                dx[i] = (3 * a3 * s + 2 * a2) * s + a1
-                ddx[i] = 6 * a3 * s + 2 * a2
-    for i in range(dim):
-        x[i] += fpar[o + i]
 
 
 @kernel
@@ -466,8 +355,8 @@ def vsc_step(t, q, v, f, M, C, g, J, dJ, rots, trans, ipar, fpar, W):
     dr_pd = W[ipar[R_DRPD]]
     ddr_pd = W[ipar[R_DDRPD]]
     f_d = W[ipar[R_FD]]
-    trajectory(t, ipar, fpar, ipar[H_TRP_I], ipar[H_TRP_F], r_pd, dr_pd, ddr_pd)
-    trajectory(t, ipar, fpar, ipar[H_TRF_I], ipar[H_TRF_F], f_d, W[ipar[R_FD1]],
+    traj.trajectory(t, ipar, fpar, ipar[H_TRP_I], ipar[H_TRP_F], r_pd, dr_pd, ddr_pd)
+    traj.trajectory(t, ipar, fpar, ipar[H_TRF_I], ipar[H_TRF_F], f_d, W[ipar[R_FD1]],
                W[ipar[R_FD2]])
     # Errors (Eq. 19), the force integral (trapezoid), s (Eq. 21), ṙ_eq, r̈_eq (Eq. 24).
     gf = ipar[H_GAIN_F]
@@ -604,6 +493,7 @@ def ensure_compiled() -> None:
     from numba import types
 
     prim.ensure_compiled()
+    traj.ensure_compiled()
     kernel.compile()
     f1, f2 = types.Array(types.float64, 1, "C"), types.Array(types.float64, 2, "F")
     dispatcher = globals()["vsc_step"]
