@@ -34,7 +34,8 @@ EXCUSED = {"ums2": (1.9, 2.1)}  # [s] the UMS-2's force reversal window (issue 1
 
 def overrides(duration: float | None = None, friction: str = "contact") -> list[str]:
     """The ``--set`` list of the acceptance runs (``friction``: plant.mujoco.friction)."""
-    out = ["plant.engine=mujoco", f"plant.mujoco.friction={friction}", *REALISTIC_SENSOR]
+    out = ["plant.engine=mujoco", f"plant.mujoco.friction={friction}",
+           'plant.contact={kind="rigid"}', *REALISTIC_SENSOR]
     return out + ([f"duration={duration}"] if duration else [])
 
 

@@ -25,7 +25,8 @@ def run(name: str, kind: str, engine: str, friction: str) -> dict:
     """Summary numbers of one run (or the error that stopped it)."""
     overrides = [f"controller.kind={kind}", f"plant.engine={engine}"]
     if engine == "mujoco":
-        overrides.append(f"plant.mujoco.friction={friction}")
+        # MuJoCo's contact is its own (plant.mujoco.solref): a compliant wall is not mapped.
+        overrides += [f"plant.mujoco.friction={friction}", 'plant.contact={kind="rigid"}']
     try:
         result = simulate(build_experiment(Scenario.load(name, overrides)), analyse=False)
     except VscForceError as err:

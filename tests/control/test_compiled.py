@@ -236,8 +236,7 @@ class _Ramp(Trajectory):
 
 @needs_numba
 def test_trajectory_kernel_matches_python(stroke_table):
-    from vsc_force.kernels import layout
-    from vsc_force.kernels import step_kernels
+    from vsc_force.kernels import layout, step_kernels
     from vsc_force.kernels import trajectory_kernels as kernels
     from vsc_force.kernels.packing import _trajectory
 

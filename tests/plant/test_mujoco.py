@@ -253,3 +253,12 @@ def test_every_builtin_scenario_agrees_on_mujoco(name):
                              analyse=False) for engine in ("rigid", "mujoco")}
     _agree(runs["rigid"], runs["mujoco"])
     assert float(runs["mujoco"].arrays["penetration"].max()) < 1e-4
+
+
+def test_a_compliant_wall_on_mujoco_is_refused_not_ignored():
+    from vsc_force.scenarios.experiment import build_experiment
+    from vsc_force.scenarios.schema import Scenario
+
+    with pytest.raises(ScenarioError) as err:
+        build_experiment(Scenario.load("ums2_realistic", ["plant.engine=mujoco"]))
+    assert "plant.contact.kind" in str(err.value) and "rigid" in str(err.value)

@@ -344,6 +344,12 @@ def _engine_plant(spec, robot, frame, surfaces, disturbance, scenario, q0):
     if spec["engine"] not in ENGINES:
         raise ScenarioError(f"plant.engine must be one of {list(ENGINES)}, got "
                             f"{spec['engine']!r}")
+    contact = spec.get("contact") or {}
+    if isinstance(contact, dict) and contact.get("kind", "rigid") != "rigid":
+        raise ScenarioError(f"plant.contact.kind = {contact.get('kind')!r} is not used by "
+                            "plant.engine = \"mujoco\" (its contact is set by plant.mujoco: "
+                            "solref, solimp); use kind = \"rigid\" with MuJoCo, or the "
+                            "\"rigid\" engine for a compliant wall")
     from ..plant.mujoco_plant import build_mujoco_plant
 
     with key_context("plant"):
