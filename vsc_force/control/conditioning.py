@@ -66,11 +66,14 @@ def default_integral_limit(Kf: np.ndarray, boundary_layer: float) -> np.ndarray:
 def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
                           f_d_max: np.ndarray, Kf: np.ndarray,
                           boundary_layer: float,
-                          key: str = "controller.force_input") -> ForceInputSpec:
+                          key: str = "controller.force_input",
+                          switching: bool = True) -> ForceInputSpec:
     """Check ``[controller.force_input]`` and fill in the documented defaults.
 
     ``range`` and ``integral_limit`` take a positive number, a list of m, or ``"none"``;
-    a given range r clamps to [-r, r].
+    a given range r clamps to [-r, r]. The default integral limit Δ/K_f belongs to the
+    switching law (``switching``: it keeps s_f inside the boundary layer); the nominal
+    law (ε = 0) has no boundary layer, and its default is no limit.
 
     Raises:
         ScenarioError: An unknown key or a value out of range (names ``key.name``).
@@ -118,7 +121,8 @@ def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
                              error=ScenarioError),
         filter_hz=real(spec.get("filter_hz", 0.0), f"{key}.filter_hz", nonnegative=True,
                        error=ScenarioError),
-        integral_limit=limit("integral_limit", default_integral_limit(Kf, boundary_layer)),
+        integral_limit=limit("integral_limit", default_integral_limit(Kf, boundary_layer)
+                             if switching else None),
         conditional_integration=conditional)
 
 

@@ -95,6 +95,7 @@ def build_realism(experiment) -> Realism:
     f_d = np.array([experiment.force_trajectory(t)[0] for t in times])
     gains = experiment.controller.gains
     conditioning = force_input_from_spec(ctrl_spec.get("force_input"), m, f_d.min(axis=0),
-                                         f_d.max(axis=0), gains.Kf, gains.boundary_layer)
+                                         f_d.max(axis=0), gains.Kf, gains.boundary_layer,
+                                         switching=experiment.controller.kind == "vsc")
     stage = ConditionedController(experiment.controller, conditioning, limits, sc.sample_time)
     return Realism(sensor=sensor, stage=stage, torque_limits=limits, joint_limits=joints)
