@@ -36,7 +36,7 @@ from .baselines import (
 from .bounds import RobustBounds
 from .controller import Gains
 
-IMPEDANCE_KEYS = ("bandwidth", "damping_ratio", "stiffness", "damping")
+IMPEDANCE_KEYS = ("scale", "bandwidth", "damping_ratio", "stiffness", "damping")
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,8 @@ class ImpedanceGains:
         The rule: each row i alone is a mass m_i = 1 / (Ĵ_q M̂⁻¹ Ĵ_qᵀ)_ii (at q0) on a
         spring K_i and a damper D_i, K_i = m_i ω_i², D_i = 2 ζ m_i ω_i: the bandwidth
         ω_i is the VSC's K_p [1/s] on each Ψ row and min K_p on the force rows, ζ = 1.
+        ``scale`` c (default 1) multiplies every ω_i (the tuning's one knob; each built-in
+        scenario states its tuned c in its TOML, docs/comparison.md);
         ``bandwidth`` (nv numbers, or one) and ``damping_ratio`` change the rule;
         ``stiffness`` and ``damping`` (nv numbers, or one) replace it.
 
@@ -67,10 +69,12 @@ class ImpedanceGains:
         """
         check_keys(spec, key, IMPEDANCE_KEYS)
         m, nv = coordinates.m, coordinates.nv
+        c = real(spec.get("scale", 1.0), f"{key}.scale", positive=True, error=ScenarioError)
         if "bandwidth" in spec:
             omega = per_row(spec["bandwidth"], f"{key}.bandwidth", nv)
         else:
             omega = np.concatenate([np.full(m, np.min(vsc_gains.Kp)), vsc_gains.Kp])
+        omega = c * omega
         zeta = real(spec.get("damping_ratio", 1.0), f"{key}.damping_ratio", positive=True,
                     error=ScenarioError)
         mass = effective_masses(coordinates, q0)

@@ -33,7 +33,7 @@ from .baselines import BaselineController, check_keys, multipliers, per_row, tas
 from .bounds import RobustBounds
 from .controller import Gains
 
-OSC_KEYS = ("bandwidth", "damping_ratio", "force_kp", "force_ki")
+OSC_KEYS = ("scale", "bandwidth", "damping_ratio", "force_kp", "force_ki")
 DEFAULT_FORCE_KP = 0.5
 """k_P [-]: half the stability limit k_P < 1 of a proportional force loop on a rigid contact
 read one sample late (f_k+1 = λ*_k: e_k+1 = -k_P e_k)."""
@@ -64,22 +64,26 @@ class OscGains:
         rate K_p [1/s]; the OSC motion loop gets the same bandwidth, critically damped
         (ω = K_p, ζ = 1, a double pole at -K_p), and the force loop the same rate,
         k_I = min K_p [1/s] (with f_d fed forward on a rigid contact, ∫e_f decays at
-        k_I / (1 + k_P)), and k_P = :data:`DEFAULT_FORCE_KP`.
+        k_I / (1 + k_P)), and k_P = :data:`DEFAULT_FORCE_KP`. ``scale`` c (default 1)
+        multiplies ω and k_I (the tuning's one knob; each built-in scenario states its
+        tuned c in its TOML, docs/comparison.md).
 
         Raises:
             ScenarioError: An unknown key or a non-positive gain (names the key).
         """
         check_keys(spec, key, OSC_KEYS)
         n = vsc_gains.Kp.size
-        omega = (per_row(spec["bandwidth"], f"{key}.bandwidth", n) if "bandwidth" in spec
-                 else vsc_gains.Kp.copy())
+        c = real(spec.get("scale", 1.0), f"{key}.scale", positive=True, error=ScenarioError)
+        omega = c * (per_row(spec["bandwidth"], f"{key}.bandwidth", n) if "bandwidth" in spec
+                     else vsc_gains.Kp.copy())
         zeta = real(spec.get("damping_ratio", 1.0), f"{key}.damping_ratio", positive=True,
                     error=ScenarioError)
         kp = real(spec.get("force_kp", DEFAULT_FORCE_KP), f"{key}.force_kp", nonnegative=True,
                   error=ScenarioError)
         ki = real(spec.get("force_ki", float(np.min(vsc_gains.Kp))), f"{key}.force_ki",
                   nonnegative=True, error=ScenarioError)
-        return cls(stiffness=omega**2, damping=2.0 * zeta * omega, force_kp=kp, force_ki=ki)
+        return cls(stiffness=omega**2, damping=2.0 * zeta * omega, force_kp=kp,
+                   force_ki=c * ki)
 
 
 class OscForceController(BaselineController):

@@ -1,34 +1,54 @@
-"""Shared by the comparison scripts: one run of a built-in scenario and its table row.
+"""Shared by the comparison scripts: one run of a built-in scenario and its table numbers.
 
-Imported by ``tune_baselines.py`` and ``compare.py`` (run them from the repository root).
+Imported by ``tune_baselines.py``, ``compare.py`` and ``campaigns.py`` (run them from the
+repository root).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+import numpy as np
+
+from vsc_force.plant.actuators import torque_limits_from_spec
 from vsc_force.scenarios.experiment import build_experiment
 from vsc_force.scenarios.schema import Scenario
 from vsc_force.scenarios.simulation import simulate
 
 HERE = Path(__file__).resolve().parent
-TUNED = HERE / "tuned_gains.json"
 KINDS = ("vsc", "nominal", "osc_force", "impedance")
+BASELINES = ("osc_force", "impedance")
+GAIN_TABLE = {"osc_force": "osc", "impedance": "impedance"}
+ENGINES = {"rigid": (), "mujoco": ("plant.engine=mujoco", "plant.mujoco.friction=explicit")}
+KEYS = ("max_abs_position_error", "rms_position_error", "rms_force_error",
+        "max_abs_force_error", "mean_desired_force", "contact_lost",
+        "torque_saturated_fraction", "max_torque_ratio")
+
+
+def rule_overrides(kind: str) -> list[str]:
+    """Overrides that put a baseline back on the default rule (scale c = 1)."""
+    return [f"controller.{GAIN_TABLE[kind]}.scale=1.0"] if kind in GAIN_TABLE else []
 
 
 def run(name: str, kind: str, overrides=(), nominal: bool = False,
-        duration: float | None = None) -> dict:
-    """Simulate a built-in scenario with a controller kind; its summary (a dict)."""
-    scenario = Scenario.load(name, [f"controller.kind={kind}", *overrides])
+        duration: float | None = None, engine: str = "rigid") -> dict:
+    """Simulate a built-in scenario with a controller kind; its summary (a dict).
+
+    Adds ``max_torque_ratio``: max over samples and joints of |τ_j| / limit_j of the
+    applied torque (the URDF effort limits when the plant has none, so that the number
+    says how close to the actuators' limits the law drives the joints).
+    """
+    scenario = Scenario.load(name, [f"controller.kind={kind}", *ENGINES[engine], *overrides])
     if nominal:
         scenario = scenario.nominal_world()
-    result = simulate(build_experiment(scenario), duration=duration, analyse=False)
-    return result.summary()
-
-
-def tuned_overrides(name: str, kind: str) -> list[str]:
-    """The overrides ``tune_baselines.py`` kept for a scenario and kind (none if untuned)."""
-    if not TUNED.is_file():
-        return []
-    return json.loads(TUNED.read_text()).get(name, {}).get(kind, {}).get("overrides", [])
+    experiment = build_experiment(scenario)
+    result = simulate(experiment, duration=duration, analyse=False)
+    s = result.summary()
+    limits = torque_limits_from_spec(scenario.data["plant"].get("torque_limits", "urdf"),
+                                     experiment.robot)
+    if limits is None:
+        limits = torque_limits_from_spec("urdf", experiment.robot)
+    tau = np.abs(result.arrays["tau"])
+    s["max_torque_ratio"] = (None if limits is None
+                             else float(np.max(tau / limits[None, :])))
+    return s
