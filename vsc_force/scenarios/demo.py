@@ -1,9 +1,11 @@
 """``vsc-force demo``: the paper's Section 5 reproduced on the UMS-2.
 
 Runs ``ums2_paper`` (zero initial errors), ``ums2_paper_reaching`` (e_p(0) = 0.1 m, first
-force reading 0 N) and the nominal baseline (the same law with ε = 0) on both, writes each
-run's ``summary.json``/``result.npz`` and the equivalents of the paper's Figures 2-10, a
-comparison figure and a table ``table.md``, and prints the table.
+force reading 0 N) and the baselines on both (``nominal``: the same law with ε = 0;
+``osc_force``, ``impedance`` with the scenario's tuned gains, docs/comparison.md), writes
+each run's ``summary.json``/``result.npz``, the equivalents of the paper's Figures 2-10
+(VSC and nominal runs), a comparison figure per scenario and a table ``table.md``, and
+prints the table.
 """
 
 from __future__ import annotations
@@ -17,12 +19,15 @@ from .outputs import output_dir, write_atomic
 from .schema import Scenario
 from .simulation import simulate
 
-RUNS = (
-    ("ums2_paper", "ums2_paper", ()),
-    ("ums2_paper_nominal", "ums2_paper", ("controller.kind=nominal",)),
-    ("ums2_paper_reaching", "ums2_paper_reaching", ()),
-    ("ums2_paper_reaching_nominal", "ums2_paper_reaching", ("controller.kind=nominal",)),
-)
+BASELINES = ("nominal", "osc_force", "impedance")
+LABELS = {"vsc": "VSC", "nominal": "nominal (ε = 0)", "osc_force": "osc_force",
+          "impedance": "impedance"}
+SCENARIOS = ("ums2_paper", "ums2_paper_reaching")
+RUNS = tuple(run for name in SCENARIOS for run in (
+    (name, name, ()),
+    *((f"{name}_{kind}", name, (f"controller.kind={kind}",)) for kind in BASELINES)))
+FIGURE_KINDS = ("vsc", "nominal")
+"""Kinds whose runs get the paper's figures (the other baselines: the comparison figure)."""
 
 _COLUMNS = (
     ("run", "{}"), ("controller", "{}"), ("max abs e_p [mm]", "{:.3f}"),
@@ -67,15 +72,16 @@ def run_demo(out: Path, quiet: bool = False) -> list[dict]:
             print(f"running {name} ...", file=sys.stderr, flush=True)
         result = simulate(experiment)
         result.save(out / name)
-        run_figures(result, out / name, title=name)
+        if experiment.controller.kind in FIGURE_KINDS:
+            run_figures(result, out / name, title=name)
         summary = result.summary()
         summaries.append(summary)
         rows.append(_row(name, summary))
         results[name] = result
-    comparison_figure([results["ums2_paper"], results["ums2_paper_nominal"]],
-                      ["VSC", "nominal (ε = 0)"], out / "comparison_ums2_paper.png")
-    comparison_figure([results["ums2_paper_reaching"], results["ums2_paper_reaching_nominal"]],
-                      ["VSC", "nominal (ε = 0)"], out / "comparison_ums2_paper_reaching.png")
+    for name in SCENARIOS:
+        comparison_figure([results[name]] + [results[f"{name}_{k}"] for k in BASELINES],
+                          [LABELS[k] for k in ("vsc", *BASELINES)],
+                          out / f"comparison_{name}.png")
     table = markdown_table(rows)
     write_atomic(out / "table.md", table + "\n")
     print(table)

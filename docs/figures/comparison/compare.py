@@ -1,13 +1,15 @@
-"""The four controllers side by side on every built-in scenario (docs/comparison.md).
+"""The four controllers side by side on every built-in scenario and engine (docs/comparison.md).
 
-Usage (from the repository root, after ``tune_baselines.py``)::
+Usage (from the repository root)::
 
     PYTHONPATH=. python docs/figures/comparison/compare.py [--jobs 2] [--duration SECONDS]
 
 Runs ``vsc``, ``nominal`` (the VSC law with ε = 0), ``osc_force`` and ``impedance`` (with
-the gains ``tuned_gains.json`` kept) on each built-in scenario's own, uncertain world for
-its full duration, writes ``comparison.json`` next to this file and prints the Markdown
-table of docs/comparison.md.
+the tuned scale c their scenario's TOML carries) and the two baselines on the default rule
+(c = 1, the VSC's bandwidth: rows ``osc_force c=1``, ``impedance c=1``) on each built-in
+scenario's own, uncertain world for its full duration, on the rigid plant and on MuJoCo
+(``plant.mujoco.friction = "explicit"``; the four tuned kinds), writes ``comparison.json``
+next to this file and prints the Markdown tables of docs/comparison.md.
 """
 
 from __future__ import annotations
@@ -20,46 +22,63 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import HERE, KINDS, run, tuned_overrides
+from common import BASELINES, HERE, KEYS, KINDS, rule_overrides, run
 
 from vsc_force.exceptions import VscForceError
 from vsc_force.scenarios.schema import builtin_names
 
+ROWS = {**{k: (k, ()) for k in KINDS},
+        **{f"{k} c=1": (k, tuple(rule_overrides(k))) for k in BASELINES}}
+ENGINE_ROWS = {"rigid": tuple(ROWS), "mujoco": KINDS}
+
 
 def evaluate(job):
     """One run on the scenario's own world: (job, summary numbers or the error)."""
-    name, kind, duration = job
+    name, row, engine, duration = job
+    kind, overrides = ROWS[row]
     try:
-        s = run(name, kind, tuned_overrides(name, kind), duration=duration)
+        s = run(name, kind, overrides, duration=duration, engine=engine)
     except VscForceError as err:
         return job, {"error": str(err).splitlines()[0]}
-    return job, {k: s[k] for k in ("max_abs_position_error", "rms_position_error",
-                                   "rms_force_error", "max_abs_force_error",
-                                   "mean_desired_force", "contact_lost", "max_abs_torque")}
+    return job, {k: s.get(k) for k in KEYS}
+
+
+def table_row(name: str, row: str, s: dict) -> str:
+    """One Markdown row."""
+    if "error" in s:
+        return f"| {name} | {row} | diverged: {s['error']} | | | | | | |"
+    return (f"| {name} | {row} | {1e3 * s['max_abs_position_error']:.3f} | "
+            f"{1e3 * s['rms_position_error']:.3f} | {s['rms_force_error']:.3f} | "
+            f"{100 * s['rms_force_error'] / s['mean_desired_force']:.1f} % | "
+            f"{'yes' if s['contact_lost'] else 'no'} | "
+            f"{100 * s['torque_saturated_fraction']:.1f} % | {s['max_torque_ratio']:.2f} |")
+
+
+HEAD = ("| scenario | controller | max abs e_p [mm] | rms e_p [mm] | rms e_f [N] | "
+        "rms e_f / mean f_d | contact lost | samples at a torque limit | max abs τ / limit |\n"
+        "|---|---|---|---|---|---|---|---|---|")
 
 
 def main(argv=None) -> int:
-    """Run every scenario with every kind, write comparison.json, print the table."""
+    """Run every scenario with every kind on both engines, write comparison.json, print."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=None)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--engines", nargs="*", default=list(ENGINE_ROWS))
+    parser.add_argument("--scenarios", nargs="*", default=None)
     args = parser.parse_args(argv)
-    jobs = [(n, k, args.duration) for n in builtin_names() for k in KINDS]
+    names = args.scenarios or builtin_names()
+    jobs = [(n, r, e, args.duration) for e in args.engines for n in names
+            for r in ENGINE_ROWS[e]]
     with Pool(args.jobs) as pool:
         results = pool.map(evaluate, jobs, chunksize=1)
     table: dict = {}
-    print("| scenario | controller | max abs e_p [mm] | rms e_p [mm] | rms e_f [N] | "
-          "rms e_f / mean f_d | max abs e_f [N] | contact lost |")
-    print("|---|---|---|---|---|---|---|---|")
-    for (name, kind, _), s in results:
-        table.setdefault(name, {})[kind] = s
-        if "error" in s:
-            print(f"| {name} | {kind} | diverged: {s['error']} | | | | | |")
-            continue
-        print(f"| {name} | {kind} | {1e3 * s['max_abs_position_error']:.3f} | "
-              f"{1e3 * s['rms_position_error']:.3f} | {s['rms_force_error']:.3f} | "
-              f"{100 * s['rms_force_error'] / s['mean_desired_force']:.1f} % | "
-              f"{s['max_abs_force_error']:.2f} | {s['contact_lost']} |")
+    for engine in args.engines:
+        print(f"\n**{engine}**\n\n{HEAD}")
+        for (name, row, e, _), s in results:
+            if e == engine:
+                table.setdefault(engine, {}).setdefault(name, {})[row] = s
+                print(table_row(name, row, s))
     (HERE / "comparison.json").write_text(json.dumps(table, indent=2) + "\n")
     return 0
 

@@ -1,0 +1,75 @@
+"""Every controller kind on every plant engine, and the comparison's torque columns.
+
+``vsc``, ``nominal``, ``osc_force`` and ``impedance`` run the built-in scenarios on the
+rigid plant and on MuJoCo (``plant.mujoco.friction = "explicit"``) without diverging:
+short runs of a planar and a redundant arm in CI, every scenario for its full duration
+under ``-m slow``. The saturation numbers of ``docs/figures/comparison/common.py`` are
+checked against the applied torques and limits recomputed here.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vsc_force import Scenario, build_experiment, simulate
+from vsc_force.scenarios.schema import builtin_names
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "docs" / "figures" / "comparison"))
+from common import ENGINES, run
+
+KINDS = ("vsc", "nominal", "osc_force", "impedance")
+
+
+def run_kind(name: str, kind: str, engine: str, duration: float | None):
+    """A run with the scenario's [uncertainty] emptied (only the VSC's bounds use it; the
+    build is quicker) on the given engine; its summary and the result."""
+    scenario = Scenario.load(name, [f"controller.kind={kind}", "uncertainty={}",
+                                    *ENGINES[engine]])
+    res = simulate(build_experiment(scenario), duration=duration, analyse=False)
+    for key in ("q", "v", "tau", "f", "e_p", "e_f"):
+        assert np.all(np.isfinite(res.arrays[key])), key
+    return res.summary(), res
+
+
+def assert_no_divergence(s, res, bound):
+    assert res.t[-1] == pytest.approx(s["duration"])
+    assert s["max_abs_position_error"] < bound + float(np.max(np.abs(res.e_p[0])))
+    assert s["min_force"] > -1e-9 or s["contact_lost"]
+
+
+@pytest.mark.parametrize("engine", list(ENGINES))
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("name", ["ums2_paper", "panda_tilted_plane"])
+def test_every_kind_runs_on_every_engine_short(name, kind, engine):
+    s, res = run_kind(name, kind, engine, 0.1)
+    assert_no_divergence(s, res, 0.01)
+    assert not s["contact_lost"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", list(ENGINES))
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("name", builtin_names())
+def test_every_kind_runs_every_scenario_on_every_engine_full(name, kind, engine):
+    s, res = run_kind(name, kind, engine, None)
+    assert_no_divergence(s, res, 0.2)
+
+
+def test_torque_columns_match_the_applied_torques():
+    """Generous limits: nothing saturates and max |τ|/limit is recomputed from τ. Limits
+    below the gravity torque of the lift joint (20 kg x 9.8 m/s² ≈ 196 N > 150 N): it sits at
+    its limit on every sample and the ratio is 1."""
+    gen = run("ums2_paper", "osc_force", ["uncertainty={}", "plant.torque_limits=[600.0, 300.0]"],
+              duration=0.05)
+    assert gen["torque_saturated_fraction"] == 0.0
+    assert 0.0 < gen["max_torque_ratio"] < 1.0
+    assert gen["max_torque_ratio"] >= gen["max_abs_torque"] / 600.0
+    assert gen["max_torque_ratio"] <= gen["max_abs_torque"] / 300.0
+    low = run("ums2_paper", "osc_force", ["uncertainty={}", "plant.torque_limits=[150.0, 300.0]"],
+              duration=0.05)
+    assert low["torque_saturated_fraction"] == pytest.approx(1.0)
+    assert low["max_torque_ratio"] == pytest.approx(1.0)
