@@ -31,12 +31,13 @@ def rule_overrides(kind: str) -> list[str]:
 
 
 def run(name: str, kind: str, overrides=(), nominal: bool = False,
-        duration: float | None = None, engine: str = "rigid") -> dict:
+        duration: float | None = None, engine: str = "rigid", natural=None) -> dict:
     """Simulate a built-in scenario with a controller kind; its summary (a dict).
 
     Adds ``max_torque_ratio``: max over samples and joints of |τ_j| / limit_j of the
     applied torque (the URDF effort limits when the plant has none, so that the number
-    says how close to the actuators' limits the law drives the joints).
+    says how close to the actuators' limits the law drives the joints), and the entries of
+    ``natural(experiment, result)`` when given (docs/figures/arms: tool and angle errors).
     """
     scenario = Scenario.load(name, [f"controller.kind={kind}", *ENGINES[engine], *overrides])
     if nominal:
@@ -51,4 +52,6 @@ def run(name: str, kind: str, overrides=(), nominal: bool = False,
     tau = np.abs(result.arrays["tau"])
     s["max_torque_ratio"] = (None if limits is None
                              else float(np.max(tau / limits[None, :])))
+    if natural is not None:
+        s.update(natural(experiment, result))
     return s

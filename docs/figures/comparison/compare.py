@@ -9,7 +9,9 @@ the tuned scale c their scenario's TOML carries) and the two baselines on the de
 (c = 1, the VSC's bandwidth: rows ``osc_force c=1``, ``impedance c=1``) on each built-in
 scenario's own, uncertain world for its full duration, on the rigid plant and on MuJoCo
 (``plant.mujoco.friction = "explicit"``; the four tuned kinds), writes ``comparison.json``
-next to this file and prints the Markdown tables of docs/comparison.md.
+next to this file and prints the Markdown tables of docs/comparison.md and, for the arm
+scenarios, the rows of docs/arms.md's first table. Each run is appended to
+``comparison_runs.jsonl`` (a rerun resumes; ``--rows`` runs a part of the table).
 """
 
 from __future__ import annotations
@@ -24,23 +26,38 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import BASELINES, HERE, KEYS, KINDS, rule_overrides, run
 
+sys.path.insert(0, str(HERE.parent / "arms"))
+from make_arms import SCENARIOS as ARMS
+from make_arms import natural_errors
+
 from vsc_force.exceptions import VscForceError
 from vsc_force.scenarios.schema import builtin_names
 
 ROWS = {**{k: (k, ()) for k in KINDS},
         **{f"{k} c=1": (k, tuple(rule_overrides(k))) for k in BASELINES}}
 ENGINE_ROWS = {"rigid": tuple(ROWS), "mujoco": KINDS}
+RUNS = HERE / "comparison_runs.jsonl"
 
 
 def evaluate(job):
     """One run on the scenario's own world: (job, summary numbers or the error)."""
     name, row, engine, duration = job
     kind, overrides = ROWS[row]
+    hook = natural_errors if name in ARMS else None
     try:
-        s = run(name, kind, overrides, duration=duration, engine=engine)
+        s = run(name, kind, overrides, duration=duration, engine=engine, natural=hook)
     except VscForceError as err:
         return job, {"error": str(err).splitlines()[0]}
-    return job, {k: s.get(k) for k in KEYS}
+    return job, {k: s.get(k) for k in (*KEYS, "max_abs_force_error", "min_force",
+                                       "tool_max", "angle_max")}
+
+
+def arms_row(name: str, row: str, s: dict) -> str:
+    """One row of docs/arms.md's first table."""
+    return (f"| {name} | {row} | {1e3 * s['max_abs_position_error']:.3f} | "
+            f"{1e3 * s['rms_position_error']:.3f} | {1e3 * s['tool_max']:.3f} | "
+            f"{1e3 * s['angle_max']:.2f} | {s['max_abs_force_error']:.3f} | "
+            f"{s['rms_force_error']:.3f} | {s['min_force']:.2f} | {s['contact_lost']} |")
 
 
 def table_row(name: str, row: str, s: dict) -> str:
@@ -66,19 +83,36 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--engines", nargs="*", default=list(ENGINE_ROWS))
     parser.add_argument("--scenarios", nargs="*", default=None)
+    parser.add_argument("--rows", nargs="*", default=list(ROWS))
     args = parser.parse_args(argv)
     names = args.scenarios or builtin_names()
+    done = {}
+    if RUNS.is_file():
+        for line in RUNS.read_text().splitlines():
+            r = json.loads(line)
+            done[tuple(r["job"])] = r["summary"]
     jobs = [(n, r, e, args.duration) for e in args.engines for n in names
-            for r in ENGINE_ROWS[e]]
+            for r in ENGINE_ROWS[e] if r in args.rows and (n, r, e, args.duration) not in done]
     with Pool(args.jobs) as pool:
-        results = pool.map(evaluate, jobs, chunksize=1)
+        for job, s in pool.imap_unordered(evaluate, jobs):
+            done[job] = s
+            with RUNS.open("a") as fh:
+                fh.write(json.dumps({"job": list(job), "summary": s}) + "\n")
     table: dict = {}
     for engine in args.engines:
         print(f"\n**{engine}**\n\n{HEAD}")
-        for (name, row, e, _), s in results:
-            if e == engine:
-                table.setdefault(engine, {}).setdefault(name, {})[row] = s
-                print(table_row(name, row, s))
+        for name in names:
+            for row in ENGINE_ROWS[engine]:
+                s = done.get((name, row, engine, args.duration))
+                if s is not None:
+                    table.setdefault(engine, {}).setdefault(name, {})[row] = s
+                    print(table_row(name, row, s))
+    print("\n**docs/arms.md** (rigid)\n")
+    for name in ARMS:
+        for row in ROWS:
+            s = table.get("rigid", {}).get(name, {}).get(row)
+            if s is not None and "error" not in s:
+                print(arms_row(name, row, s))
     (HERE / "comparison.json").write_text(json.dumps(table, indent=2) + "\n")
     return 0
 

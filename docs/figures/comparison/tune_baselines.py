@@ -2,20 +2,22 @@
 
 Usage (from the repository root)::
 
-    PYTHONPATH=. python docs/figures/comparison/tune_baselines.py [--duration 1.0] [--jobs 2]
+    PYTHONPATH=. python docs/figures/comparison/tune_baselines.py [--duration 0.6] [--jobs 2]
 
 The search, per scenario and per kind (``osc_force``, ``impedance``), on the nominal world
 (``Scenario.nominal_world``: plant = the controller's estimate, no friction, no
 disturbance; the scenario's sensor, contact and torque limits kept), over the first
-``--duration`` seconds: the default rule's bandwidth (docs/comparison.md) times
-c ∈ :data:`SCALES` (``controller.osc.scale`` / ``controller.impedance.scale``: osc_force's
-motion ω and force k_I together, impedance's every axis). Cost = rms e_p / 1 mm + rms e_f
-/ (2 % of the mean f_d); a diverged run or a lost contact costs infinity. The range is
-wide enough that the best c is inside it (the cost rises again or the run diverges above
-it: the sampling limit) or the table says it is not. Among costs within 10 % of the best
-the lowest c is kept (lower gains, less torque, more margin). Writes ``tuning.json`` next
-to this file and prints the Markdown table of docs/comparison.md and the TOML lines that
-the built-in scenarios carry (``[controller.osc] scale = c``).
+``--duration`` seconds: the default rule's bandwidth (docs/comparison.md) times a scale c
+(``controller.osc.scale`` / ``controller.impedance.scale``: osc_force's motion ω and force
+k_I together, impedance's every axis). Cost = rms e_p / 1 mm + rms e_f / (2 % of the mean
+f_d); a diverged run or a lost contact costs infinity. c starts on :data:`FIRST` and the
+range grows by factors of 2 (down to :data:`LOWEST`, up to :data:`HIGHEST`) while the
+best c is on its edge, so that the best c is bracketed: the cost rises (or the loop
+diverges, the sampling limit) on both sides of it, or the table says it is not. Among the
+costs within 10 % of the best the lowest c is kept (lower gains, less torque, more
+margin). Each run is appended to ``tuning_runs.jsonl`` (a rerun resumes); writes
+``tuning.json`` next to this file and prints the Markdown table of docs/comparison.md and
+the TOML lines the built-in scenarios carry (``[controller.osc] scale = c``).
 """
 
 from __future__ import annotations
@@ -34,8 +36,10 @@ from common import BASELINES, GAIN_TABLE, HERE, run
 from vsc_force.exceptions import VscForceError
 from vsc_force.scenarios.schema import builtin_names
 
-SCALES = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+FIRST = (1.0, 4.0, 8.0, 16.0, 32.0)
+LOWEST, HIGHEST = 0.25, 256.0
 KEEP_WITHIN = 1.10
+RUNS = HERE / "tuning_runs.jsonl"
 
 
 def evaluate(job):
@@ -64,32 +68,71 @@ def kept_scale(costs: dict[float, float]) -> tuple[float, bool]:
     return kept, min(costs) < best_c < max(costs)
 
 
+def next_scales(costs: dict[float, float]) -> list[float]:
+    """The scales to add: one step past an edge that holds the best cost."""
+    if not costs:
+        return list(FIRST)
+    best_c = min(costs, key=costs.get)
+    if math.isinf(costs[best_c]):
+        return [c for c in (min(costs) / 2,) if c >= LOWEST]
+    if best_c == max(costs) and 2 * best_c <= HIGHEST:
+        return [2 * best_c]
+    if best_c == min(costs) and best_c / 2 >= LOWEST:
+        return [best_c / 2]
+    return []
+
+
+def load_runs(duration: float) -> dict:
+    """The finished runs of this duration: {(name, kind): {c: (cost, numbers)}}."""
+    done: dict = {}
+    if RUNS.is_file():
+        for line in RUNS.read_text().splitlines():
+            r = json.loads(line)
+            if r["duration"] == duration:
+                cost = math.inf if r["cost"] is None else r["cost"]
+                done.setdefault((r["name"], r["kind"]), {})[r["scale"]] = (cost, r["run"])
+    return done
+
+
 def main(argv=None) -> int:
     """Run the search, write tuning.json, print the table and the TOML lines."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=1.0)
+    parser.add_argument("--duration", type=float, default=0.6)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--scenarios", nargs="*", default=None)
     args = parser.parse_args(argv)
     names = args.scenarios or builtin_names()
-    jobs = [(n, k, c, args.duration) for n in names for k in BASELINES for c in SCALES]
+    done = load_runs(args.duration)
     with Pool(args.jobs) as pool:
-        results = pool.map(evaluate, jobs, chunksize=1)
+        while True:
+            jobs = [(n, k, c, args.duration) for n in names for k in BASELINES
+                    for c in next_scales({c: v[0] for c, v in done.get((n, k), {}).items()})]
+            if not jobs:
+                break
+            for (name, kind, c, d), cost, numbers in pool.imap_unordered(evaluate, jobs):
+                done.setdefault((name, kind), {})[c] = (cost, numbers)
+                with RUNS.open("a") as fh:
+                    fh.write(json.dumps({"name": name, "kind": kind, "scale": c, "duration": d,
+                                         "cost": None if math.isinf(cost) else cost,
+                                         "run": numbers}) + "\n")
+    scales = sorted({c for n in names for k in BASELINES for c in done[(n, k)]})
     tuning: dict = {}
-    print("| scenario | kind | " + " | ".join(f"c = {c:g}" for c in SCALES)
+    print("| scenario | kind | " + " | ".join(f"c = {c:g}" for c in scales)
           + " | kept c | best inside the range |")
-    print("|---|---|" + "---|" * (len(SCALES) + 2))
+    print("|---|---|" + "---|" * (len(scales) + 2))
     for name in names:
         for kind in BASELINES:
-            rows = {r[0][2]: r for r in results if r[0][0] == name and r[0][1] == kind}
-            costs = {c: r[1] for c, r in rows.items()}
+            runs = done[(name, kind)]
+            costs = {c: v[0] for c, v in runs.items()}
             kept, inside = kept_scale(costs)
             tuning.setdefault(name, {})[kind] = {
-                "kept_scale": kept, "best_inside": inside,
-                "costs": {f"{c:g}": (None if math.isinf(v) else v) for c, v in costs.items()},
-                "runs": {f"{c:g}": r[2] for c, r in rows.items()}}
-            cells = " | ".join("diverged" if math.isinf(costs[c]) else f"{costs[c]:.3g}"
-                               for c in SCALES)
+                "kept_scale": kept, "best_inside": inside, "duration": args.duration,
+                "costs": {f"{c:g}": (None if math.isinf(v) else v)
+                          for c, v in sorted(costs.items())},
+                "runs": {f"{c:g}": runs[c][1] for c in sorted(runs)}}
+            cells = " | ".join("-" if c not in costs else
+                               "diverged" if math.isinf(costs[c]) else f"{costs[c]:.3g}"
+                               for c in scales)
             print(f"| {name} | {kind} | {cells} | {kept:g} | {'yes' if inside else 'no'} |")
     print()
     for name in names:
