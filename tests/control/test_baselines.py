@@ -150,7 +150,8 @@ def test_impedance_posture_torque_does_not_move_the_task():
 
 def test_default_osc_rule_is_a_critically_damped_double_pole():
     """Nominal world, e_p(0) = 0.1 m: e_p(t) = e0 (1 + ω t) e^{-ω t} with ω = K_p."""
-    ex = experiment("ums2_paper_reaching", "osc_force", nominal=True)
+    ex = experiment("ums2_paper_reaching", "osc_force", "controller.osc.scale=1.0",
+                    nominal=True)   # the rule, not the scenario's tuned scale
     res = simulate(ex, duration=0.5, analyse=False)
     omega = float(ex.scenario.data["controller"]["Kp"][0])
     t = res.t

@@ -72,15 +72,18 @@ def test_scaled_osc_is_a_critically_damped_double_pole_at_c_kp():
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_each_builtin_scenario_carries_the_scale_its_search_kept(name):
-    """The TOML's [controller.osc] / [controller.impedance] scale is the search's kept c,
-    and the search's best c lies inside its range (it is bracketed) or is not kept."""
-    tuning = json.loads(TUNING.read_text())[name]
+    """The TOML's [controller.osc] / [controller.impedance] scale is the search's kept c
+    (a scenario the search has not covered stays on the rule: no scale), the kept cost is
+    within 10 % of the best and ``best_inside`` says whether the best c is bracketed."""
+    tuning = json.loads(TUNING.read_text()).get(name)
     ctrl = Scenario.load(name).data["controller"]
     for kind, table in TABLE.items():
+        if tuning is None:
+            assert "scale" not in ctrl.get(table, {}), (name, kind)
+            continue
         entry = tuning[kind]
         assert ctrl[table]["scale"] == entry["kept_scale"], (name, kind)
         costs = {float(c): (np.inf if v is None else v) for c, v in entry["costs"].items()}
         assert np.isfinite(costs[entry["kept_scale"]])
-        best = min(costs.values())
-        assert costs[entry["kept_scale"]] <= 1.1 * best
+        assert costs[entry["kept_scale"]] <= 1.1 * min(costs.values())
         assert entry["best_inside"] == (min(costs) < min(costs, key=costs.get) < max(costs))

@@ -34,12 +34,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import BASELINES, GAIN_TABLE, HERE, run
 
 from vsc_force.exceptions import VscForceError
-from vsc_force.scenarios.schema import builtin_names
 
-FIRST = (1.0, 4.0, 8.0, 16.0, 32.0)
-LOWEST, HIGHEST = 0.25, 256.0
+FIRST = (1.0, 8.0, 16.0, 32.0)
+LOWEST, HIGHEST = 1.0 / 32, 256.0
 KEEP_WITHIN = 1.10
 RUNS = HERE / "tuning_runs.jsonl"
+ORDER = ("ums2_paper", "ums2_paper_reaching", "ums2_realistic", "panda_tilted_plane",
+         "ur5_sphere", "kinova_plane", "panda_groove", "ur5_ellipsoid", "panda_realistic")
+"""The default scenarios, in the order searched (the planar robot first: it is cheap)."""
 
 
 def evaluate(job):
@@ -94,6 +96,21 @@ def load_runs(duration: float) -> dict:
     return done
 
 
+def search(pool, name: str, duration: float, done: dict) -> None:
+    """Grow the range of c for both kinds of one scenario until the best is bracketed."""
+    while True:
+        jobs = [(name, k, c, duration) for k in BASELINES
+                for c in next_scales({c: v[0] for c, v in done.get((name, k), {}).items()})]
+        if not jobs:
+            return
+        for (n, kind, c, d), cost, numbers in pool.imap_unordered(evaluate, jobs):
+            done.setdefault((n, kind), {})[c] = (cost, numbers)
+            with RUNS.open("a") as fh:
+                fh.write(json.dumps({"name": n, "kind": kind, "scale": c, "duration": d,
+                                     "cost": None if math.isinf(cost) else cost,
+                                     "run": numbers}) + "\n")
+
+
 def main(argv=None) -> int:
     """Run the search, write tuning.json, print the table and the TOML lines."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -101,20 +118,11 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--scenarios", nargs="*", default=None)
     args = parser.parse_args(argv)
-    names = args.scenarios or builtin_names()
+    names = args.scenarios or ORDER
     done = load_runs(args.duration)
     with Pool(args.jobs) as pool:
-        while True:
-            jobs = [(n, k, c, args.duration) for n in names for k in BASELINES
-                    for c in next_scales({c: v[0] for c, v in done.get((n, k), {}).items()})]
-            if not jobs:
-                break
-            for (name, kind, c, d), cost, numbers in pool.imap_unordered(evaluate, jobs):
-                done.setdefault((name, kind), {})[c] = (cost, numbers)
-                with RUNS.open("a") as fh:
-                    fh.write(json.dumps({"name": name, "kind": kind, "scale": c, "duration": d,
-                                         "cost": None if math.isinf(cost) else cost,
-                                         "run": numbers}) + "\n")
+        for name in names:  # one scenario at a time: a stopped search leaves whole ones
+            search(pool, name, args.duration, done)
     scales = sorted({c for n in names for k in BASELINES for c in done[(n, k)]})
     tuning: dict = {}
     print("| scenario | kind | " + " | ".join(f"c = {c:g}" for c in scales)
