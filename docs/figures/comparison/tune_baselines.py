@@ -3,6 +3,7 @@
 Usage (from the repository root)::
 
     PYTHONPATH=. python docs/figures/comparison/tune_baselines.py [--duration 0.6] [--jobs 2]
+        [--scenarios NAME ...]
 
 The search, per scenario and per kind (``osc_force``, ``impedance``), on the nominal world
 (``Scenario.nominal_world``: plant = the controller's estimate, no friction, no
@@ -14,10 +15,12 @@ f_d); a diverged run or a lost contact costs infinity. c starts on :data:`FIRST`
 range grows by factors of 2 (down to :data:`LOWEST`, up to :data:`HIGHEST`) while the
 best c is on its edge, so that the best c is bracketed: the cost rises (or the loop
 diverges, the sampling limit) on both sides of it, or the table says it is not. Among the
-costs within 10 % of the best the lowest c is kept (lower gains, less torque, more
-margin). Each run is appended to ``tuning_runs.jsonl`` (a rerun resumes); writes
-``tuning.json`` next to this file and prints the Markdown table of docs/comparison.md and
-the TOML lines the built-in scenarios carry (``[controller.osc] scale = c``).
+costs within 10 % of the best the c nearest the rule c = 1 is kept (leaving the VSC's
+bandwidth must buy more than 10 %). Each run is appended to ``tuning_runs.jsonl`` (a
+rerun resumes); writes ``tuning.json`` next to this file and prints the Markdown table of
+docs/comparison.md and the TOML lines the built-in scenarios carry
+(``[controller.osc] scale = c``). Arm scenarios start moving at t = 0.5-1 s: search them
+with ``--duration 1.5`` (the UMS-2 ones move from t = 0: ``--duration 0.6``).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from common import BASELINES, GAIN_TABLE, HERE, run
 
 from vsc_force.exceptions import VscForceError
 
-FIRST = (1.0, 8.0, 16.0, 32.0)
+FIRST = (1.0, 4.0, 16.0, 32.0)
 LOWEST, HIGHEST = 1.0 / 32, 256.0
 KEEP_WITHIN = 1.10
 RUNS = HERE / "tuning_runs.jsonl"
@@ -63,10 +66,15 @@ def evaluate(job):
 
 
 def kept_scale(costs: dict[float, float]) -> tuple[float, bool]:
-    """(the lowest c within KEEP_WITHIN of the best cost, whether the best is inside)."""
+    """(the kept c, whether the best c is inside the range).
+
+    Kept: among the c whose cost is within KEEP_WITHIN of the best, the one nearest the
+    rule c = 1 (in log c): leaving the VSC's bandwidth must buy more than 10 %.
+    """
     best_c = min(costs, key=costs.get)
     best = costs[best_c]
-    kept = min(c for c, v in costs.items() if v <= best * KEEP_WITHIN)
+    near = [c for c, v in costs.items() if v <= best * KEEP_WITHIN]
+    kept = min(near, key=lambda c: (abs(math.log(c)), c))
     return kept, min(costs) < best_c < max(costs)
 
 
@@ -147,7 +155,10 @@ def main(argv=None) -> int:
         print(f"# {name}.toml")
         for kind in BASELINES:
             print(f"[controller.{GAIN_TABLE[kind]}]\nscale = {tuning[name][kind]['kept_scale']:g}")
-    (HERE / "tuning.json").write_text(json.dumps(tuning, indent=2) + "\n")
+    path = HERE / "tuning.json"
+    merged = json.loads(path.read_text()) if path.is_file() else {}
+    merged.update(tuning)   # a run over some scenarios keeps the others' entries
+    path.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
     return 0
 
 
