@@ -60,7 +60,7 @@ def test_bad_scale_is_a_named_error(kind):
 def test_scaled_osc_is_a_critically_damped_double_pole_at_c_kp():
     """Nominal world, e_p(0) = 0.1 m, c = 2: e_p(t) = e0 (1 + ω t) e^{-ω t}, ω = 2 K_p."""
     ex = experiment("ums2_paper_reaching", "osc_force", "controller.osc.scale=2.0",
-                    nominal=True)
+                    "plant.torque_limits=\"none\"", nominal=True)  # ω² e0 m: 1.6 kN
     res = simulate(ex, duration=0.3, analyse=False)
     omega = 2.0 * float(ex.scenario.data["controller"]["Kp"][0])
     closed = 0.1 * (1 + omega * res.t) * np.exp(-omega * res.t)

@@ -19,8 +19,9 @@ costs within 10 % of the best the c nearest the rule c = 1 is kept (leaving the 
 bandwidth must buy more than 10 %). Each run is appended to ``tuning_runs.jsonl`` (a
 rerun resumes); writes ``tuning.json`` next to this file and prints the Markdown table of
 docs/comparison.md and the TOML lines the built-in scenarios carry
-(``[controller.osc] scale = c``). Arm scenarios start moving at t = 0.5-1 s: search them
-with ``--duration 1.5`` (the UMS-2 ones move from t = 0: ``--duration 0.6``).
+(``[controller.osc] scale = c``; ``--write`` puts them there). Arm scenarios start
+moving at t = 0.5-1 s: search them with ``--duration 1.5`` (the UMS-2 ones move from
+t = 0: ``--duration 0.6``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from multiprocessing import Pool
 from pathlib import Path
@@ -37,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import BASELINES, GAIN_TABLE, HERE, run
 
 from vsc_force.exceptions import VscForceError
+from vsc_force.scenarios.schema import builtin_dir
 
 FIRST = (1.0, 4.0, 16.0, 32.0)
 LOWEST, HIGHEST = 1.0 / 32, 256.0
@@ -119,12 +122,27 @@ def search(pool, name: str, duration: float, done: dict) -> None:
                                      "run": numbers}) + "\n")
 
 
+def write_tomls(tuning: dict) -> None:
+    """Put each scenario's kept scales at the end of its built-in TOML (replacing them)."""
+    for name, t in tuning.items():
+        path = builtin_dir() / f"{name}.toml"
+        text = re.sub(r"\n# Baseline gains \(tuned.*\Z", "\n", path.read_text(), flags=re.S)
+        path.write_text(
+            text.rstrip("\n") + "\n\n# Baseline gains (tuned on the nominal world, "
+            "docs/comparison.md; scale 1 = the default rule,\n# the VSC's bandwidth). Read "
+            "only by controller.kind = osc_force / impedance.\n[controller.osc]\nscale = "
+            f"{t['osc_force']['kept_scale']!r}\n\n[controller.impedance]\nscale = "
+            f"{t['impedance']['kept_scale']!r}\n")
+
+
 def main(argv=None) -> int:
     """Run the search, write tuning.json, print the table and the TOML lines."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=0.6)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--scenarios", nargs="*", default=None)
+    parser.add_argument("--write", action="store_true",
+                        help="write the kept scales into the built-in scenario TOMLs")
     args = parser.parse_args(argv)
     names = args.scenarios or ORDER
     done = load_runs(args.duration)
@@ -159,6 +177,8 @@ def main(argv=None) -> int:
     merged = json.loads(path.read_text()) if path.is_file() else {}
     merged.update(tuning)   # a run over some scenarios keeps the others' entries
     path.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
+    if args.write:
+        write_tomls(tuning)
     return 0
 
 
