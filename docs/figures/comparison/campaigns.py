@@ -38,13 +38,14 @@ def main(argv=None) -> int:
     parser.add_argument("--scenarios", nargs="*", default=list(DEFAULT))
     parser.add_argument("--duration", type=float, default=None)
     parser.add_argument("--out", default="campaigns/comparison")
+    parser.add_argument("--kinds", nargs="*", default=list(KINDS))
     args = parser.parse_args(argv)
     extra = [] if args.duration is None else [f"duration={args.duration}"]
     table: dict = {}
     executor = make_executor(args.workers, None)
     try:
         for name in args.scenarios:
-            for kind in KINDS:
+            for kind in args.kinds:
                 c = sweep(name, args.samples, seed=0, overrides=[f"controller.kind={kind}",
                                                                  *extra],
                           out=Path(args.out) / f"{name}-{kind}", figures=False,
@@ -68,7 +69,11 @@ def main(argv=None) -> int:
                   f"{100 * lo:.0f}-{100 * hi:.0f} % | {s['contact_lost']} | "
                   f"{'-' if ep is None else f'{1e3 * ep:.2f}'} | "
                   f"{'-' if ef is None else f'{100 * ef:.1f} %'} |")
-    (HERE / "campaigns.json").write_text(json.dumps(table, indent=2) + "\n")
+    path = HERE / "campaigns.json"
+    merged = json.loads(path.read_text()) if path.is_file() else {}
+    for name, kinds in table.items():
+        merged.setdefault(name, {}).update(kinds)
+    path.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
     return 0
 
 
