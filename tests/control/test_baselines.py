@@ -207,8 +207,12 @@ def run_checked(name, kind, duration=None, nominal=False):
     return s
 
 
-@pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", builtin_names())
+# CI: each built-in scenario with one of the two baselines, alternating (the full
+# product, at full length, is the slow test below).
+_SHORT_PAIRS = [(name, KINDS[i % len(KINDS)]) for i, name in enumerate(builtin_names())]
+
+
+@pytest.mark.parametrize(("name", "kind"), _SHORT_PAIRS)
 def test_every_kind_runs_every_scenario_short(name, kind):
     s = run_checked(name, kind, duration=0.2)
     assert s["max_abs_position_error"] < 0.05 + s["initial_position_error"]

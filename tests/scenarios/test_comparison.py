@@ -41,8 +41,11 @@ def assert_no_divergence(s, res, bound):
     assert s["min_force"] > -1e-9 or s["contact_lost"]
 
 
-@pytest.mark.parametrize("engine", list(ENGINES))
-@pytest.mark.parametrize("kind", KINDS)
+# CI: the baselines on MuJoCo (the rigid engine runs every kind in test_baselines.py
+# and the scenario tests; the VSC and nominal laws on MuJoCo in tests/plant/test_mujoco*.py);
+# every kind on every engine and scenario at full length is the slow test below.
+@pytest.mark.parametrize("engine", ["mujoco"])
+@pytest.mark.parametrize("kind", ["osc_force", "impedance"])
 @pytest.mark.parametrize("name", ["ums2_paper", "panda_tilted_plane"])
 def test_every_kind_runs_on_every_engine_short(name, kind, engine):
     s, res = run_kind(name, kind, engine, 0.1)
