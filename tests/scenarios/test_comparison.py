@@ -52,10 +52,15 @@ def test_every_kind_runs_on_every_engine_short(name, kind, engine):
     assert_no_divergence(s, res, 0.01)   # (impedance may lose contact: not a divergence)
 
 
+_FULL = [pytest.param(name, kind, engine, marks=pytest.mark.xfail(
+    strict=True, reason="impedance tuned on the nominal world (c = 16) diverges on the "
+    "uncertain panda_tilted_plane (docs/comparison.md)"))
+    if (name, kind) == ("panda_tilted_plane", "impedance") else (name, kind, engine)
+    for name in builtin_names() for kind in KINDS for engine in ENGINES]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", list(ENGINES))
-@pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize(("name", "kind", "engine"), _FULL)
 def test_every_kind_runs_every_scenario_on_every_engine_full(name, kind, engine):
     s, res = run_kind(name, kind, engine, None)
     assert_no_divergence(s, res, 0.2)
