@@ -165,8 +165,13 @@ class ConditionedController:
     def condition(self, f: np.ndarray) -> np.ndarray:
         """The reading the law sees: held or clamped, then filtered (updates the state)."""
         f = np.asarray(f, dtype=float).reshape(-1)
-        if self.spec.range is not None:
-            g = np.clip(f, *self.spec.range)
+        rng = self.spec.range
+        if rng is not None and self._run is not None and (f >= rng[0]).all() \
+                and (f <= rng[1]).all():  # the common case: every reading inside the range
+            self._inside = f = f.copy()
+            self._run[:] = 0
+        elif rng is not None:
+            g = np.clip(f, *rng)
             out = g != f
             if self._run is None:
                 self._run = np.zeros(f.size, dtype=int)
@@ -196,18 +201,17 @@ class ConditionedController:
         tau = ctrl.step(t, q, v, fc)
         self.samples += 1
         saturated = False
-        if self.torque_limits is not None:
-            clipped = np.clip(tau, -self.torque_limits, self.torque_limits)
-            saturated = bool(np.any(clipped != tau))
-            tau = clipped
+        limits = self.torque_limits
+        if limits is not None and not (np.abs(tau) <= limits).all():
+            tau = np.clip(tau, -limits, limits)
+            saturated = True
         self.saturated += int(saturated)
         if saturated and spec.conditional_integration:
             ctrl.set_integral(before)
         elif spec.integral_limit is not None:
             integral = ctrl.integral
-            held = np.clip(integral, -spec.integral_limit, spec.integral_limit)
-            if np.any(held != integral):
-                ctrl.set_integral(held)
+            if not (np.abs(integral) <= spec.integral_limit).all():
+                ctrl.set_integral(np.clip(integral, -spec.integral_limit, spec.integral_limit))
         return tau
 
     def summary(self) -> dict:
