@@ -4,7 +4,8 @@ Commands: ``list``, ``show``, ``check``, ``run``, ``demo``, ``view`` (and ``benc
 error the library raises on purpose is printed as one line ``vsc-force: error: ...`` and the
 command exits with status 2; ``check`` exits with status 3 (:data:`CHECK_FAILED`) when an
 assumption of the paper fails (Eq. 20, Theorem 1's bounds, a pull on a unilateral contact),
-with its warnings and failures on stderr.
+with its warnings and failures on stderr; ``run`` exits with status 4
+(:data:`APPROACH_FAILED`) when an ``[approach]`` found no contact.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from .exceptions import VscForceError
 
 CHECK_FAILED = 3
 """Exit status of ``vsc-force check`` when an assumption fails."""
+APPROACH_FAILED = 4
+"""Exit status of ``vsc-force run`` when an ``[approach]`` run found no contact."""
 
 
 def _progress_printer(label: str, after: float = 3.0):
@@ -199,6 +202,10 @@ def _cmd_run(args) -> int:
     for warning in result.info.get("run_warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
+    status = result.info.get("approach_status")
+    if status not in (None, "touched"):  # [approach] (issue 15)
+        print(f"vsc-force: approach failed: {status}", file=sys.stderr)
+        return APPROACH_FAILED
     return 0
 
 

@@ -161,8 +161,12 @@ class ConditionedController:
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
         """τ for the sample at t from the raw reading f (see the module docstring)."""
-        ctrl, spec = self.controller, self.spec
-        fc = self.condition(f)
+        return self.act(t, q, v, self.condition(f))
+
+    def act(self, t: float, q: np.ndarray, v: np.ndarray, fc: np.ndarray,
+            controller=None) -> np.ndarray:
+        """τ from a reading already conditioned, by ``controller`` (default this stage's)."""
+        ctrl, spec = self.controller if controller is None else controller, self.spec
         guard = spec.integral_limit is not None or spec.conditional_integration
         before = ctrl.integral if guard else None
         tau = ctrl.step(t, q, v, fc)

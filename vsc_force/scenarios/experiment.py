@@ -65,6 +65,7 @@ from .builders import (
     urdf_record,
     vector_of,
 )
+from .approach import ApproachPlan, build_approach
 from .realism import Realism, build_realism
 from .schema import Scenario
 from .uncertainty import world_samples
@@ -178,6 +179,7 @@ class Experiment:
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
     realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
+    approach: ApproachPlan | None = None  # [approach] (issue 15)
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -463,4 +465,5 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
         experiment.controller = build_scenario_controller(ctrl, coords_hat, selection, gains,
                                                           used, position, force, q0)
     experiment.realism = build_realism(experiment)
+    experiment.approach = build_approach(experiment)
     return experiment

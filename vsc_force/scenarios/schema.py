@@ -132,6 +132,7 @@ SCHEMA: dict[str, Any] = {
         "q": _Open(NUMBER, "joint name"),
     },
     "uncertainty": _Open("interval", "parameter path"),
+    "approach": _Table("approach"),                   # vsc_force.control.approach
     "analysis": {
         "time_samples": INTEGER,
         "max_world_samples": INTEGER,

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from ..exceptions import SimulationDiverged, VscForceError
 from .builders import robot_model_path
+from .approach import CONTACT, ApproachRun
 from .experiment import Experiment
 from .realism import build_realism
 from .results import SimulationResult
@@ -137,6 +138,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
         "p": np.empty((n, 3)), "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)),
         "eps": np.empty(n), "active": np.empty((n, m), dtype=bool),
         "f_true": np.empty((n, m)), "penetration": np.empty((n, m)),
+        "phase": np.full(n, CONTACT, dtype=np.int8),  # 0 approach, 1 settle, 2 contact
     }
     D_hats, Ts_ = np.empty((n, m, 3)), np.empty((n, m, 3))
     q_, v_, tau_, f_, fd_, rp_, rpd_, ep_, ef_, s_ = (rec[k] for k in (
@@ -146,9 +148,12 @@ def simulate(experiment: Experiment, duration: float | None = None,
     realism = experiment.realism or build_realism(experiment)  # sensor, limits (issue 11)
     read, step, advance, depth = realism.read, realism.stage.step, realism.advance, \
         realism.penetration
-    plant.reset()
+    run = None if experiment.approach is None else ApproachRun(experiment.approach,
+                                                               realism.stage)  # issue 15
+    plant.reset(None if run is None else experiment.approach.q_start)
     realism.reset()  # resets the controller too
-    q, v = experiment.q0.copy(), experiment.v0.copy()
+    q, v = (experiment.q0.copy(), experiment.v0.copy()) if run is None else run.start()
+    f0, step = (experiment.f0, step) if run is None else (np.zeros(m), run.step)
     tau = None
     p0 = robot.frame_position(q, frame_id)
     wall = time.perf_counter()
@@ -160,15 +165,15 @@ def simulate(experiment: Experiment, duration: float | None = None,
         D_hat = jacobian(p)
         T = T_fixed if T_fixed is not None else selection_matrix(D_hat)
         if tau is None:
-            f = np.asarray(experiment.f0, dtype=float)
+            f = np.asarray(f0, dtype=float)
         else:
             dyn = dynamics(t, q, v, tau)
-            f = read(dyn.F, T, experiment.f0)
+            f = read(dyn.F, T, f0)
         tau = step(t, q, v, f)  # finite, or the controller raised (SingularJacobian)
         if k == 0:
             dyn = dynamics(t, q, v, tau)
         _sanity(experiment, t, q, v, p - p0, dyn.F, dyn.phi)
-        log = ctrl.log
+        log = ctrl.log if run is None else run.log
         q_[k], v_[k], tau_[k], f_[k], p_[k] = q, v, tau, f, p
         fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = log.f_d, log.r_p, log.r_pd, log.e_p, log.e_f
         s_[k], phihat_[k], eps_[k] = log.s, log.phi_hat, log.eps
@@ -177,6 +182,12 @@ def simulate(experiment: Experiment, duration: float | None = None,
         D_hats[k], Ts_[k] = D_hat, T
         if progress is not None and k % every == 0:
             progress(t, duration)
+        if run is not None:
+            rec["phase"][k] = run.phase
+            if run.finished:  # no contact within max_distance: the run ends here
+                n = k + 1
+                rec = {key: a[:n] for key, a in rec.items()}
+                D_hats, Ts_ = D_hats[:n], Ts_[:n]
         if k == n - 1:
             break
         q, v = advance(plant, t, q, v, tau, Ts, substeps)
@@ -205,6 +216,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
     scenario["robot"]["model"] = robot_model_path(scenario["robot"]["model"], sc.base_dir)
     info.update(realism.summary())
     info["run_warnings"] = realism.warnings()
+    if run is not None:
+        info.update(run.summary(rec, [_event_dict(e) for e in plant.events]))
     return SimulationResult(arrays=rec, events=[_event_dict(e) for e in plant.events],
                             scenario=scenario, info=info,
                             boundary_layer=ctrl.gains.boundary_layer)
