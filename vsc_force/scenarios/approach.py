@@ -151,7 +151,8 @@ class ApproachRun:
             1 for e in events if e.get("kind") == "lift-off" and e["time"] >= first))
         if self.t_c is None:
             out.update(settled_time=None, max_abs_position_error_after_settling=None,
-                       max_true_force_error_ratio_after_settling=None)
+                       max_true_force_error_ratio_after_settling=None,
+                       rms_true_force_error_ratio_after_settling=None)
             return out
         t_s = self.t_c + max(self.spec.settle, SETTLED)
         after = t >= t_s - 1e-12
@@ -162,7 +163,10 @@ class ApproachRun:
             out["max_abs_position_error_after_settling"] = float(
                 np.max(np.abs(rec["e_p"][after]), initial=0.0))
             out["max_true_force_error_ratio_after_settling"] = float(np.max(ratio))
+            out["rms_true_force_error_ratio_after_settling"] = float(np.sqrt(np.mean(
+                (rec["f_true"][after] - f_d) ** 2)) / max(float(np.mean(np.abs(f_d))), 1e-9))
         else:
             out["max_abs_position_error_after_settling"] = None
             out["max_true_force_error_ratio_after_settling"] = None
+            out["rms_true_force_error_ratio_after_settling"] = None
         return out

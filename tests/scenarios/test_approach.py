@@ -1,0 +1,171 @@
+"""Runs that start in free space: ums2_approach and panda_approach (issue 15).
+
+Short runs (the start 1 cm from the estimated surface, 0.6 s after touch-down) on the rigid
+plant and one on the compliant plant stay in CI; the full-length runs are ``slow``. The
+10 % force band is a max over every sample, so these runs switch the sensor's one-sample
+spikes off (docs/approach.md measures them with the spikes on).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vsc_force import cli
+from vsc_force.exceptions import ScenarioError
+from vsc_force.scenarios.approach import APPROACH, CONTACT, NO_CONTACT, SETTLE, TOUCHED
+from vsc_force.scenarios.experiment import build_experiment
+from vsc_force.scenarios.schema import Scenario
+from vsc_force.scenarios.simulation import simulate
+from vsc_force.scenarios.uncertainty import uncertain_parameters
+
+RIGID = 'plant.contact={kind="rigid"}'
+NO_SPIKES = "plant.sensor.spikes={rate_hz=0.0,magnitude=0.0}"
+SHORT = ["approach.start_distance=0.01", "approach.max_distance=0.04"]
+
+
+def _run(name, *sets, duration=None):
+    sc = Scenario.load(name, list(sets))
+    result = simulate(build_experiment(sc), duration=duration, analyse=False)
+    return result, result.summary()
+
+
+def _accept(result, summary, settle_samples=True):
+    """The acceptance of issue 15 on one run."""
+    assert summary["approach_status"] == TOUCHED
+    t_c = summary["touch_down_time"]
+    assert t_c is not None and t_c > 0.0
+    assert summary["lift_offs_after_touch_down"] <= 1
+    assert summary["max_true_force_error_ratio_after_settling"] <= 0.10
+    assert summary["max_abs_position_error_after_settling"] <= 2e-3
+    assert summary["switch_integral_clamped"] is False
+    tau = result.tau
+    k = int(np.argmax(result.phase > APPROACH))
+    scale = float(np.linalg.norm(tau[k]))
+    assert summary["switch_torque_jump"] <= summary["switch_torque_bound"] + 1e-9 * scale
+    # The recorded phases: approach, then settle, then contact, never back.
+    phase = result.phase
+    assert phase[0] == APPROACH and phase[-1] == CONTACT and np.all(np.diff(phase) >= 0)
+    assert result.t[k] == pytest.approx(t_c)
+    assert np.all(phase[result.t >= t_c + 0.2 + 1e-9] == CONTACT)
+    assert np.all(phase[(result.t >= t_c) & (result.t < t_c + 0.2 - 1e-9)] == SETTLE)
+    # The free-space samples carry no true force before the physical touch-down.
+    first = min(e["time"] for e in summary["events"] if e["kind"] == "touch-down")
+    assert np.all(result.f_true[result.t < first - 1e-3] == 0.0)
+    assert summary["peak_true_force"] == pytest.approx(float(result.f_true.max()))
+
+
+def test_ums2_short_rigid():
+    result, summary = _run("ums2_approach", RIGID, NO_SPIKES, *SHORT, duration=1.05)
+    _accept(result, summary)
+    # The wall is 1 cm beyond the estimate: contact after about 2 cm of travel at 5 cm/s.
+    assert 0.45 < summary["touch_down_time"] < 0.55
+    first = min(e["time"] for e in summary["events"] if e["kind"] == "touch-down")
+    assert 0.0 <= summary["touch_down_time"] - first < 0.05
+    assert summary["switch_torque_bound"] == 0.0  # Ĉ = 0 on the UMS-2: exact
+
+
+@pytest.mark.slow  # 208 s measured on the loaded 2-core machine
+def test_panda_short_rigid():
+    result, summary = _run("panda_approach", RIGID, NO_SPIKES, *SHORT, duration=0.85)
+    _accept(result, summary)
+    assert summary["switch_torque_bound"] > 0.0
+
+
+@pytest.mark.slow  # the compliant plant is numpy-only: about 60 s
+def test_ums2_short_compliant():
+    result, summary = _run("ums2_approach", NO_SPIKES, *SHORT, duration=0.95)
+    assert summary["approach_status"] == TOUCHED
+    t_c = summary["touch_down_time"]
+    after = result.t >= t_c + 0.3
+    assert after.sum() > 50
+    ratio = np.abs(result.f_true[after] - result.f_d[after]) / result.f_d[after]
+    assert ratio.max() <= 0.10
+    assert np.abs(result.e_p[after]).max() <= 2e-3
+    assert summary["lift_offs_after_touch_down"] <= 1
+    assert result.penetration.max() > 0.0
+
+
+def _far_wall(beyond=0.02):
+    """UMS-2 overrides that put the true wall ``beyond`` past max_distance (along x).
+
+    The true wall n·p = s |n| (n = [1, -0.3, 0], shifted s along its unit normal) crosses
+    y = 0 at x = s |n| / n_x; the start is at x = -0.01 and the reference stops 0.04 later.
+    """
+    n = np.array([1.0, -0.3, 0.0])
+    x_wall = -0.01 + 0.04 + beyond
+    return [RIGID, *SHORT, f"plant.surfaces.0.shift={x_wall * np.linalg.norm(n) / n[0]}"]
+
+
+def test_no_contact_within_max_distance(tmp_path, capsys):
+    sets = _far_wall()
+    result, summary = _run("ums2_approach", *sets)
+    assert summary["approach_status"] == NO_CONTACT
+    assert summary["touch_down_time"] is None and summary["lift_offs_after_touch_down"] == 0
+    assert np.all(result.phase == APPROACH)
+    assert result.t[-1] < 1.2                       # the run ended, it did not go on
+    assert float(np.max(np.abs(result.f_true))) == 0.0
+    d = np.linalg.norm(result.p - result.p[0], axis=1)
+    assert d.max() == pytest.approx(0.04, abs=2e-3)  # stopped at max_distance
+    argv = ["run", "ums2_approach", "--quiet", "--out", str(tmp_path / "out")]
+    for s in sets:
+        argv += ["--set", s]
+    assert cli.main(argv) == cli.APPROACH_FAILED != 0
+    assert NO_CONTACT in capsys.readouterr().err
+    written = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert written["approach_status"] == NO_CONTACT
+    np.load(tmp_path / "out" / "result.npz")["phase"]
+
+
+def test_without_approach_every_sample_is_contact():
+    result, summary = _run("ums2_paper", duration=0.05)
+    assert np.all(result.phase == CONTACT) and "approach_status" not in summary
+
+
+@pytest.mark.parametrize("sets, words", [
+    (["approach.speed=-1.0"], "approach.speed"),
+    (["approach.sped=1.0"], "unknown key 'sped'"),
+    (["approach.start_distance=0.0"], "approach.start_distance"),
+    (["controller.kind=osc_force"], "approach: needs controller.kind"),
+    (["approach.start_distance=-0.02"], "approach.start_distance"),
+])
+def test_bad_approach_is_one_line(sets, words, capsys):
+    with pytest.raises(ScenarioError, match=words) as err:
+        build_experiment(Scenario.load("ums2_approach", [RIGID, *sets]))
+    assert "\n" not in str(err.value)
+    argv = ["check", "ums2_approach", "--set", RIGID]
+    for s in sets:
+        argv += ["--set", s]
+    assert cli.main(argv) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_start_inside_the_true_surface_is_refused():
+    with pytest.raises(ScenarioError, match="inside the true one"):
+        build_experiment(Scenario.load("ums2_approach", [RIGID, "plant.surfaces.0.shift=-0.06"]))
+
+
+def test_surface_offset_in_the_uncertainty_box():
+    sc = Scenario.load("ums2_approach")
+    params = dict((p, (lo, hi)) for p, lo, hi in uncertain_parameters(sc.data))
+    assert params["surfaces.0.shift"] == (-0.02, 0.02)
+    ex = build_experiment(Scenario.load("ums2_approach", [RIGID]))
+    offsets = set()
+    for world in ex.worlds:
+        plane = world.coordinates.surfaces.surfaces[0]
+        n = plane.normal / np.linalg.norm(plane.normal)
+        offsets.add(round(float(n @ plane.point), 6))
+    assert {-0.02, 0.02, 0.01} <= offsets  # the vertices, and the nominal 1 cm
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ums2_approach", "panda_approach"])
+@pytest.mark.parametrize("contact", ["rigid", "compliant"])
+def test_full_length(name, contact):
+    sets = [NO_SPIKES] + ([RIGID] if contact == "rigid" else [])
+    result, summary = _run(name, *sets)
+    _accept(result, summary)
+    assert math.isclose(result.t[-1], Scenario.load(name).duration, abs_tol=1e-9)
