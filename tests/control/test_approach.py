@@ -8,6 +8,7 @@ bound (it must break it, so the test can fail).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -41,7 +42,7 @@ def test_profile_closed_form_and_derivatives():
     assert p(0.1)[0] == pytest.approx(0.5 * 0.05 * 0.1)          # ∫σ = 1/2 over the ramp
     assert p(1.0) == pytest.approx((0.0025 + 0.05 * 0.9, 0.05, 0.0))
     for t in np.linspace(0.003, p.end - 0.003, 97):
-        d, v, a = p(float(t))
+        _, v, a = p(float(t))
         assert v == pytest.approx(_fd(lambda x: p(x)[0], t), abs=1e-8)
         assert a == pytest.approx(_fd(lambda x: p(x)[1], t), abs=1e-5)
         assert 0.0 <= v <= 0.05 + 1e-12
@@ -50,7 +51,7 @@ def test_profile_closed_form_and_derivatives():
 
 def test_smoothstep():
     for x in np.linspace(0.01, 0.99, 21):
-        s, ds, dds = smoothstep(x)
+        _, ds, dds = smoothstep(x)
         assert ds == pytest.approx(_fd(lambda u: smoothstep(u)[0], x), rel=1e-6)
         assert dds == pytest.approx(_fd(lambda u: smoothstep(u)[1], x), rel=1e-5, abs=1e-7)
     assert smoothstep(-1.0) == (0.0, 0.0, 0.0) and smoothstep(2.0) == (1.0, 0.0, 0.0)
@@ -97,7 +98,7 @@ def test_settle_position_starts_at_rest():
     ({"contact_threshold": "high"}, "approach.contact_threshold"),
 ])
 def test_spec_errors_name_the_key(bad, words):
-    with pytest.raises(ScenarioError, match=words.replace("(", r"\(")) as err:
+    with pytest.raises(ScenarioError, match=re.escape(words)) as err:
         approach_from_spec({**SPEC, **bad})
     assert "\n" not in str(err.value)
 

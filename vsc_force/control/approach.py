@@ -217,6 +217,7 @@ class SettleForce(Trajectory):
         self.integral, self.unwind = integral, unwind
 
     def __call__(self, t):
+        """(f_d^s, ḟ_d^s, f̈_d^s) at τ = t [s]."""
         f, df, ddf = self.base(t)
         T, U = self.settle, self.unwind
         s, ds, dds = smoothstep(t / T)
@@ -243,6 +244,7 @@ class SettlePosition(Trajectory):
         self.start, self.origin = start, position(0.0)[0]
 
     def __call__(self, t):
+        """(r_pd^s, ṙ_pd^s, r̈_pd^s) at τ = t [s]."""
         r, dr, ddr = self.base(t)
         s, ds, dds = smoothstep(t / self.settle)
         ds, dds = ds / self.settle, dds / self.settle ** 2

@@ -48,6 +48,7 @@ from ..model.transformed import transformed_dynamics
 from ..plant.compliant import contact_plant
 from ..plant.front import Plant
 from ..validation import shown
+from .approach import ApproachPlan, build_approach
 from .builders import (
     bounds_from,
     check_force_directions,
@@ -65,7 +66,6 @@ from .builders import (
     urdf_record,
     vector_of,
 )
-from .approach import ApproachPlan, build_approach
 from .realism import Realism, build_realism
 from .schema import Scenario
 from .uncertainty import world_samples

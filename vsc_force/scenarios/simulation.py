@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import SimulationDiverged, VscForceError
-from .builders import robot_model_path
 from .approach import CONTACT, ApproachRun
+from .builders import robot_model_path
 from .experiment import Experiment
 from .realism import build_realism
 from .results import SimulationResult
