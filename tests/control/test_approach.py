@@ -104,7 +104,7 @@ def test_spec_errors_name_the_key(bad, words):
 
 
 def test_spec_missing_key():
-    with pytest.raises(ScenarioError, match="approach.speed: missing"):
+    with pytest.raises(ScenarioError, match=r"approach\.speed: missing"):
         approach_from_spec({k: v for k, v in SPEC.items() if k != "speed"})
 
 
