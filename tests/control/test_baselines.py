@@ -206,8 +206,11 @@ def run_checked(name, kind, duration=None, nominal=False):
     return s
 
 
+# The [approach] scenarios start in free space: only vsc and nominal have a free-space law.
+IN_CONTACT = [n for n in builtin_names() if not n.endswith("_approach")]
+
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", IN_CONTACT)
 def test_every_kind_runs_every_scenario_short(name, kind):
     s = run_checked(name, kind, duration=0.2)
     assert s["max_abs_position_error"] < 0.05 + s["initial_position_error"]
@@ -215,7 +218,7 @@ def test_every_kind_runs_every_scenario_short(name, kind):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", IN_CONTACT)
 def test_every_kind_runs_every_scenario_full(name, kind):
     s = run_checked(name, kind)
     assert s["max_abs_position_error"] < 0.2 + s["initial_position_error"]
