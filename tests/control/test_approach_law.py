@@ -109,7 +109,10 @@ def test_spec_missing_key():
 
 
 def _switch_case(name, kind="vsc"):
-    sc = Scenario.load(name, ['plant.contact={kind="rigid"}', f"controller.kind={kind}"])
+    # Three time samples of Remark 1's bounds (41 by default): the bounds set ε, not the
+    # switch's algebra, and the Panda's full computation takes ~50 s.
+    sc = Scenario.load(name, ['plant.contact={kind="rigid"}', f"controller.kind={kind}",
+                              "analysis.time_samples=3"])
     ex = build_experiment(sc)
     law = ApproachLaw(ex.controller, ex.approach.spec, ex.approach.q_start)
     return ex, law
