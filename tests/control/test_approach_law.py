@@ -118,8 +118,10 @@ def _switch_case(name, kind="vsc"):
     return ex, law
 
 
-@pytest.mark.parametrize("name, kind", [("panda_approach", "vsc"), ("ums2_approach", "vsc"),
-                                        ("panda_approach", "nominal")])
+@pytest.mark.parametrize("name, kind", [
+    ("panda_approach", "vsc"),  # ~10 s: the one switch with Ĉ ≠ 0 (a non-zero bound) in CI
+    ("ums2_approach", "vsc"),
+    pytest.param("panda_approach", "nominal", marks=pytest.mark.slow)])
 def test_switch_is_bumpless_within_its_bound(name, kind):
     ex, law = _switch_case(name, kind)
     rng = np.random.default_rng(3)

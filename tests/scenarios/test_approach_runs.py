@@ -26,6 +26,11 @@ from vsc_force.scenarios.uncertainty import uncertain_parameters
 RIGID = 'plant.contact={kind="rigid"}'
 MUJOCO = 'plant.engine="mujoco"'  # with RIGID: MuJoCo's own soft contact, not the compliant one
 NO_SPIKES = "plant.sensor.spikes={rate_hz=0.0,magnitude=0.0}"
+REPORTED = ("touch_down_time", "peak_true_force", "lift_offs_after_touch_down",
+            "max_abs_position_error_after_settling",
+            "max_true_force_error_ratio_after_settling",
+            "rms_true_force_error_ratio_after_settling", "switch_torque_jump",
+            "switch_torque_bound", "torque_saturated_fraction")
 SHORT = ["approach.start_distance=0.01", "approach.max_distance=0.04"]
 
 
@@ -201,5 +206,6 @@ def test_full_length(name, contact):
         _mujoco()
     sets = [NO_SPIKES] + {"rigid": [RIGID], "compliant": [], "mujoco": [MUJOCO, RIGID]}[contact]
     result, summary = _run(name, *sets)
+    print(name, contact, {k: summary.get(k) for k in REPORTED})  # for docs/approach.md (-s)
     _accept(result, summary)
     assert math.isclose(result.t[-1], Scenario.load(name).duration, abs_tol=1e-9)
