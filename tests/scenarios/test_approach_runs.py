@@ -198,6 +198,16 @@ def test_surface_offset_in_the_uncertainty_box():
     assert {-0.02, 0.02, 0.01} <= offsets  # the vertices, and the nominal 1 cm
 
 
+@pytest.mark.slow  # about 70 s each on the loaded machine
+@pytest.mark.parametrize("shift, t_c", [(-0.02, 0.70), (0.02, 1.51)])
+def test_ums2_at_the_walls_extreme_offsets(shift, t_c):
+    """The wall at the vertices of [uncertainty] "surfaces.0.shift" (3 and 7 cm away)."""
+    result, summary = _run("ums2_approach", RIGID, NO_SPIKES, f"plant.surfaces.0.shift={shift}",
+                           duration=2.2)
+    _accept(result, summary)
+    assert summary["touch_down_time"] == pytest.approx(t_c, abs=0.02)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["ums2_approach", "panda_approach"])
 @pytest.mark.parametrize("contact", ["rigid", "compliant", "mujoco"])
