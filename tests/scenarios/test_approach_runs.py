@@ -16,6 +16,7 @@ import pytest
 
 from vsc_force import cli
 from vsc_force.exceptions import ScenarioError
+from vsc_force.kernels.jit import NO_JIT_VARIABLE
 from vsc_force.scenarios.approach import APPROACH, CONTACT, NO_CONTACT, SETTLE, TOUCHED
 from vsc_force.scenarios.experiment import build_experiment
 from vsc_force.scenarios.results import SimulationResult
@@ -155,6 +156,27 @@ def test_no_contact_within_max_distance(tmp_path, capsys):
     # tool never gets beyond the reference, let alone to the wall 2 cm past it.
     travel = result.p[:, 0] - result.p[0, 0]
     assert 0.03 < travel.max() <= 0.04 + 1e-3
+
+
+def test_numpy_and_compiled_controller_paths_agree(monkeypatch):
+    """Touch-down and switch (wall at the estimate, 1 cm away) on both controller paths."""
+    sets = [RIGID, NO_SPIKES, *SHORT, "plant.surfaces.0.shift=0.0"]
+    runs = {}
+    for no_jit in (False, True):
+        if no_jit:
+            monkeypatch.setenv(NO_JIT_VARIABLE, "1")
+        else:
+            monkeypatch.delenv(NO_JIT_VARIABLE, raising=False)
+        ex = build_experiment(Scenario.load("ums2_approach", sets))
+        result = simulate(ex, duration=0.45, analyse=False)
+        runs[ex.controller.path] = (result, result.summary())
+    assert set(runs) <= {"numpy", "compiled"} and "numpy" in runs
+    if len(runs) == 1:
+        pytest.skip("numba is not available: only the numpy path runs")
+    (fast, s_fast), (slow, s_slow) = runs["compiled"], runs["numpy"]
+    assert s_fast["touch_down_time"] == s_slow["touch_down_time"] is not None
+    assert np.array_equal(fast.phase, slow.phase) and np.any(fast.phase == SETTLE)
+    np.testing.assert_allclose(fast.tau, slow.tau, rtol=1e-7, atol=1e-7)
 
 
 def test_without_approach_every_sample_is_contact():
