@@ -17,7 +17,14 @@ import pytest
 from vsc_force import cli
 from vsc_force.exceptions import ScenarioError
 from vsc_force.kernels.jit import NO_JIT_VARIABLE
-from vsc_force.scenarios.approach import APPROACH, CONTACT, NO_CONTACT, SETTLE, TOUCHED
+from vsc_force.scenarios.approach import (
+    APPROACH,
+    CONTACT,
+    NO_CONTACT,
+    SETTLE,
+    TOUCHED,
+    campaign_metrics,
+)
 from vsc_force.scenarios.experiment import build_experiment
 from vsc_force.scenarios.results import SimulationResult
 from vsc_force.scenarios.schema import Scenario
@@ -74,6 +81,12 @@ def test_ums2_short_rigid():
     first = min(e["time"] for e in summary["events"] if e["kind"] == "touch-down")
     assert 0.0 <= summary["touch_down_time"] - first < 0.05
     assert summary["switch_torque_bound"] == 0.0  # Ĉ = 0 on the UMS-2: exact
+    # A campaign judges the run from settling on (its whole-run rms includes the impact).
+    metrics = campaign_metrics(summary)
+    assert metrics["contact_lost"] is False
+    assert metrics["max_position_error"] == summary["max_abs_position_error_after_settling"]
+    assert metrics["rms_force_error_ratio"] < 0.05 < (summary["rms_force_error"]
+                                                      / summary["mean_desired_force"])
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
@@ -151,6 +164,8 @@ def test_no_contact_within_max_distance(tmp_path, capsys):
     assert np.all(result.phase == APPROACH)
     assert result.t[-1] < 1.2                       # the run ended, it did not go on
     assert float(np.max(np.abs(result.f_true))) == 0.0
+    metrics = campaign_metrics(summary)
+    assert metrics["contact_lost"] is True and math.isnan(metrics["max_position_error"])
     # The reference stops at max_distance = 4 cm; the law tracks the normal velocity, not
     # the distance, so the travel along x falls a few mm short (35.7 mm measured), and the
     # tool never gets beyond the reference, let alone to the wall 2 cm past it.

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..exceptions import SimulationDiverged, VscForceError
 from ..model.robot import Robot
+from ..scenarios.approach import campaign_metrics
 from ..scenarios.builders import load_base_robot
 from ..scenarios.experiment import build_experiment
 from ..scenarios.schema import Scenario, tomllib
@@ -134,7 +135,7 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
     """The campaign metrics of a run, from its ``summary.json`` document and torques."""
     mean_fd = _num(summary.get("mean_desired_force"))
     rms_f = _num(summary.get("rms_force_error"))
-    return {
+    out = {
         "max_position_error": _num(summary.get("max_abs_position_error_after_reaching")),
         "rms_force_error": rms_f,
         "rms_force_error_ratio": rms_f / mean_fd if mean_fd > 0 else math.nan,
@@ -145,6 +146,9 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
         "max_abs_torque": _num(summary.get("max_abs_torque")),
         "reaching_time": _num(summary.get("reaching_time")),
     }
+    if "approach_status" in summary:  # [approach] (issue 15): judged from settling on
+        out.update(campaign_metrics(summary))
+    return out
 
 
 def run_task(task: RunTask) -> dict:

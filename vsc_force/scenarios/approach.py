@@ -170,3 +170,21 @@ class ApproachRun:
             out["max_true_force_error_ratio_after_settling"] = None
             out["rms_true_force_error_ratio_after_settling"] = None
         return out
+
+
+def campaign_metrics(summary: dict) -> dict:
+    """The campaign metrics of an ``[approach]`` run, judged from settling on.
+
+    The in-contact metrics span the whole run (the free flight, the impact and its bounce);
+    here ``max_position_error`` and ``rms_force_error_ratio`` are the after-settling
+    entries of :meth:`ApproachRun.summary` (NaN without contact), and ``contact_lost``
+    means no touch-down or more than the one lift-off after it that issue 15 allows.
+    """
+    def num(key):
+        value = summary.get(key)
+        return float("nan") if value is None else float(value)
+
+    return {"max_position_error": num("max_abs_position_error_after_settling"),
+            "rms_force_error_ratio": num("rms_true_force_error_ratio_after_settling"),
+            "contact_lost": (summary.get("approach_status") != TOUCHED
+                             or summary.get("lift_offs_after_touch_down", 0) > 1)}
