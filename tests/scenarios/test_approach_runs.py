@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from vsc_force import cli
+from vsc_force.control.conditioning import FORCE_INPUT_KEYS
 from vsc_force.exceptions import ScenarioError
 from vsc_force.kernels.jit import NO_JIT_VARIABLE
 from vsc_force.scenarios.approach import (
@@ -89,7 +90,12 @@ def test_ums2_short_rigid():
                                                       / summary["mean_desired_force"])
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+# Issue 11's conditioning replaces an out-of-range reading by the last good one
+# (``hold_samples``); without it a spike is clamped and the band fails (docs/approach.md).
+HOLDS_OUTLIERS = "hold_samples" in FORCE_INPUT_KEYS
+
+
+@pytest.mark.xfail(not HOLDS_OUTLIERS, strict=True, raises=AssertionError, reason=(
     "the scenario's sensor spikes (2 /s of 500 N, clamped by the conditioning range) move "
     "the true force 23 % off f_d after settling; rms 3.7 % (docs/approach.md, issue 11)"))
 def test_ums2_short_rigid_with_the_scenarios_spikes():
