@@ -4,7 +4,7 @@ Short runs start 1 cm from the estimated surface and end 0.55 s after touch-down
 UMS-2 stays in CI, the compliant, MuJoCo and Panda ones and the full-length runs are
 ``slow``. The 10 % force band is a max over every sample, so the acceptance runs switch the
 sensor's one-sample spikes off; with the scenario's spikes on, the short run is a strict
-xfail (docs/approach.md measures both)."""
+xfail without issue 11's outlier hold and a plain test with it (docs/approach.md)."""
 
 from __future__ import annotations
 
