@@ -262,3 +262,15 @@ def test_full_length(name, contact):
     print(name, contact, {k: summary.get(k) for k in REPORTED})  # for docs/approach.md (-s)
     _accept(result, summary)
     assert math.isclose(result.t[-1], Scenario.load(name).duration, abs_tol=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(not HOLDS_OUTLIERS, strict=True, raises=AssertionError,
+                   reason="clamped sensor spikes (see the short run above)")
+@pytest.mark.parametrize("name", ["ums2_approach", "panda_approach"])
+def test_full_length_with_the_scenarios_sensor(name):
+    """The scenario as it is: compliant contact, the realistic sensor with its spikes."""
+    result, summary = _run(name)
+    print(name, "as is", {k: summary.get(k) for k in REPORTED})
+    assert summary["sensor_spikes"] > 0
+    _accept(result, summary)
