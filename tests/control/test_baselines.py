@@ -207,9 +207,11 @@ def run_checked(name, kind, duration=None, nominal=False):
     return s
 
 
-# CI: each built-in scenario with one of the two baselines, alternating (the full
+# The [approach] scenarios start in free space: only vsc and nominal have a free-space law.
+IN_CONTACT = [n for n in builtin_names() if not n.endswith("_approach")]
+# CI: each in-contact scenario with one of the two baselines, alternating (the full
 # product, at full length, is the slow test below).
-_SHORT_PAIRS = [(name, KINDS[i % len(KINDS)]) for i, name in enumerate(builtin_names())]
+_SHORT_PAIRS = [(name, KINDS[i % len(KINDS)]) for i, name in enumerate(IN_CONTACT)]
 
 
 @pytest.mark.parametrize(("name", "kind"), _SHORT_PAIRS)
@@ -224,7 +226,7 @@ KNOWN_DIVERGING = {("panda_tilted_plane", "impedance")}
 _FULL = [pytest.param(name, kind, marks=pytest.mark.xfail(
     strict=True, reason="tuned on the nominal world, diverges on the uncertain one"))
     if (name, kind) in KNOWN_DIVERGING else (name, kind)
-    for name in builtin_names() for kind in KINDS]
+    for name in IN_CONTACT for kind in KINDS]
 
 
 @pytest.mark.slow

@@ -243,14 +243,18 @@ def test_short_closed_loop_agrees_with_the_rigid_plant(tmp_path):
     assert html.stat().st_size > 0
 
 
-BUILTINS = builtin_names()  # kinova_plane too: its lift-offs were MuJoCo's J̇ v omission
+# kinova_plane too: its lift-offs were MuJoCo's J̇ v omission. The [approach] scenarios
+# have MuJoCo runs of their own (tests/scenarios/test_approach_runs.py).
+BUILTINS = [n for n in builtin_names() if not n.endswith("_approach")]
+_ON_MUJOCO = {"rigid": [], "mujoco": ['plant.contact={kind="rigid"}']}  # MuJoCo's own contact
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", BUILTINS)
 def test_every_builtin_scenario_agrees_on_mujoco(name):
-    runs = {engine: simulate(build_experiment(Scenario.load(name, [f"plant.engine={engine}"])),
-                             analyse=False) for engine in ("rigid", "mujoco")}
+    runs = {engine: simulate(build_experiment(Scenario.load(
+        name, [f"plant.engine={engine}", *_ON_MUJOCO[engine]])), analyse=False)
+        for engine in ("rigid", "mujoco")}
     _agree(runs["rigid"], runs["mujoco"])
     assert float(runs["mujoco"].arrays["penetration"].max()) < 1e-4
 

@@ -56,7 +56,8 @@ _FULL = [pytest.param(name, kind, engine, marks=pytest.mark.xfail(
     strict=True, reason="impedance tuned on the nominal world (c = 16) diverges on the "
     "uncertain panda_tilted_plane (docs/comparison.md)"))
     if (name, kind) == ("panda_tilted_plane", "impedance") else (name, kind, engine)
-    for name in builtin_names() for kind in KINDS for engine in ENGINES]
+    for name in builtin_names() if not name.endswith("_approach")
+    for kind in KINDS for engine in ENGINES]
 
 
 @pytest.mark.slow

@@ -41,7 +41,8 @@ def test_contact_friction_meets_the_acceptance_short():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(n, marks=HOPS) for n in builtin_names()])
+@pytest.mark.parametrize("name", [pytest.param(n, marks=HOPS) for n in builtin_names()
+                                  if not n.endswith("_approach")])
 def test_contact_friction_meets_the_acceptance(name):
     r = bench.run(name)
     assert r["ok"], r

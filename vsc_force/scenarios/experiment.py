@@ -48,6 +48,7 @@ from ..model.transformed import transformed_dynamics
 from ..plant.compliant import contact_plant
 from ..plant.front import Plant
 from ..validation import shown
+from .approach import ApproachPlan, build_approach
 from .builders import (
     bounds_from,
     check_force_directions,
@@ -178,6 +179,7 @@ class Experiment:
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
     realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
+    approach: ApproachPlan | None = None  # [approach] (issue 15)
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -469,4 +471,5 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
         experiment.controller = build_scenario_controller(ctrl, coords_hat, selection, gains,
                                                           used, position, force, q0)
     experiment.realism = build_realism(experiment)
+    experiment.approach = build_approach(experiment)
     return experiment
