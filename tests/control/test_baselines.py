@@ -209,9 +209,12 @@ def run_checked(name, kind, duration=None, nominal=False):
 
 # The [approach] scenarios start in free space: only vsc and nominal have a free-space law.
 IN_CONTACT = [n for n in builtin_names() if not n.endswith("_approach")]
-# CI: each in-contact scenario with one of the two baselines, alternating (the full
-# product, at full length, is the slow test below).
-_SHORT_PAIRS = [(name, KINDS[i % len(KINDS)]) for i, name in enumerate(IN_CONTACT)]
+# CI: six in-contact scenarios (every robot and surface kind), each with one of the two
+# baselines, alternating; every kind on every scenario, at full length, is the slow test
+# below.
+_CI_SCENARIOS = ("ums2_paper", "ums2_paper_reaching", "panda_tilted_plane", "ur5_sphere",
+                 "kinova_plane", "ur5_ellipsoid")
+_SHORT_PAIRS = [(name, KINDS[i % len(KINDS)]) for i, name in enumerate(_CI_SCENARIOS)]
 
 
 @pytest.mark.parametrize(("name", "kind"), _SHORT_PAIRS)

@@ -292,7 +292,10 @@ def start_on(robot, frame, kind, rng, scale=0.3):
     return q0, surface
 
 
-@pytest.mark.parametrize("case", ["ums2-plane", "panda-plane", "ur5-sphere", "kinova-sphere"])
+# CI: the UMS-2 on both engines; the arms (the numpy engine takes 4-6 s each) under -m slow,
+# while test_compiled_plant.py compares the engines on every arm in CI.
+@pytest.mark.parametrize("case", ["ums2-plane", *(pytest.param(c, marks=pytest.mark.slow) for c in
+                                                  ("panda-plane", "ur5-sphere", "kinova-sphere"))])
 def test_energy_is_conserved_without_friction(ums2, robots, case, make_plant):
     name, kind = case.split("-")
     rng = np.random.default_rng(21)

@@ -93,7 +93,9 @@ def test_arm_result_arrays(summaries, name):
         assert np.all(np.isfinite(npz["tau"]))
 
 
-@pytest.mark.parametrize("name", ARMS)
+# CI checks the Panda's report; the other arms' (about 8 s each) run under -m slow.
+@pytest.mark.parametrize("name", [n if n == "panda_tilted_plane" else
+                                  pytest.param(n, marks=pytest.mark.slow) for n in ARMS])
 def test_arm_check_reports_bounds(tmp_path, capsys, name):
     path = tmp_path / "check.json"
     assert main(["check", name, "--json", str(path)]) == 0

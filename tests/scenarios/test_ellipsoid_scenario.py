@@ -35,7 +35,8 @@ def check(s: dict) -> None:
 
 
 def test_the_scenario_is_on_a_misplaced_tilted_ellipsoid():
-    ex = build_experiment(Scenario.load("ur5_ellipsoid"))
+    # The surfaces only: without the [uncertainty] box the bounds are not sampled (quicker).
+    ex = build_experiment(Scenario.load("ur5_ellipsoid", ["uncertainty={}"]))
     true, estimate = ex.plant.surfaces[0], ex.controller.coordinates.surfaces[0]
     assert type(true) is Ellipsoid and type(estimate) is Ellipsoid
     assert np.linalg.norm(true.center - estimate.center) == pytest.approx(0.005, rel=1e-3)
