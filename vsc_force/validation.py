@@ -48,6 +48,26 @@ def check_kind_table(spec, what: str, kinds: Collection[str],
     return kind
 
 
+def check_table(spec, key: str, valid: Collection[str], error: type[Exception]) -> Mapping:
+    """Check that ``spec`` is a table whose keys are all in ``valid``, and return it.
+
+    Args:
+        spec: The table.
+        key: Its key path, in messages (``"plant.sensor"``).
+        valid: The keys it may hold.
+        error: Exception class to raise (a VscForceError subclass).
+
+    Raises:
+        error: Not a table, or an unknown key (the message lists the valid ones).
+    """
+    if not isinstance(spec, Mapping):
+        raise error(f"{key}: expected a table with keys {list(valid)}, got {spec!r}")
+    for name in spec:
+        if name not in valid:
+            raise error(f"{key}: unknown key {name!r}; valid keys are {list(valid)}")
+    return spec
+
+
 _ARRAY, _F64 = np.ndarray, np.dtype(np.float64)
 
 

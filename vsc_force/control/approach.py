@@ -16,7 +16,7 @@ import numpy as np
 from ..exceptions import ScenarioError
 from ..model.trajectories import Trajectory
 from ..model.transformed import transformed_dynamics
-from ..validation import integer, real
+from ..validation import check_table, integer, real
 from . import law
 from .controller import ControllerLog, VscController
 
@@ -56,12 +56,7 @@ def approach_from_spec(spec: Mapping, key: str = "approach") -> ApproachSpec:
     Raises:
         ScenarioError: An unknown key, a missing one or a value out of range.
     """
-    if not isinstance(spec, Mapping):
-        raise ScenarioError(f"{key}: expected a table with keys {list(APPROACH_KEYS)}")
-    for name in spec:
-        if name not in APPROACH_KEYS:
-            raise ScenarioError(f"{key}: unknown key {name!r}; valid keys are "
-                                f"{list(APPROACH_KEYS)}")
+    check_table(spec, key, APPROACH_KEYS, ScenarioError)
     for name in ("speed", "contact_threshold", "max_distance", "start_distance"):
         if name not in spec:
             raise ScenarioError(f"{key}.{name}: missing (the keys are {list(APPROACH_KEYS)})")

@@ -11,7 +11,7 @@ Derivations: ``docs/comparison.md``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
@@ -94,16 +94,6 @@ def per_row(value, name: str, dim: int, *, positive: bool = True) -> np.ndarray:
                       error=ScenarioError)] * dim
     return vector(value, name, dim, positive=positive, nonnegative=not positive,
                   error=ScenarioError)
-
-
-def check_keys(spec: Mapping, key: str, valid: Sequence[str]) -> Mapping:
-    """Refuse a gain table with an unknown key (the message lists the valid ones)."""
-    if not isinstance(spec, Mapping):
-        raise ScenarioError(f"{key}: expected a table, got {spec!r}")
-    for k in spec:
-        if k not in valid:
-            raise ScenarioError(f"{key}: unknown key {k!r}; valid keys are {sorted(valid)}")
-    return spec
 
 
 class BaselineController(VscController):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ScenarioError
-from ..validation import integer, real, vector
+from ..validation import check_table, integer, real, vector
 
 FORCE_INPUT_KEYS = ("range", "hold_samples", "filter_hz", "integral_limit",
                     "conditional_integration")
@@ -79,13 +79,7 @@ def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
         ScenarioError: An unknown key or a value out of range (names ``key.name``).
     """
     spec = {} if spec is None else spec
-    if not isinstance(spec, Mapping):
-        raise ScenarioError(f"{key}: expected a table with keys {list(FORCE_INPUT_KEYS)}, "
-                            f"got {spec!r}")
-    for name in spec:
-        if name not in FORCE_INPUT_KEYS:
-            raise ScenarioError(f"{key}: unknown key {name!r}; valid keys are "
-                                f"{list(FORCE_INPUT_KEYS)}")
+    check_table(spec, key, FORCE_INPUT_KEYS, ScenarioError)
 
     def limit(name, default):
         value = spec.get(name)

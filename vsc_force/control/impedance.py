@@ -24,10 +24,9 @@ from ..exceptions import ScenarioError
 from ..model.coordinates import ConstraintCoordinates, CoordinateState
 from ..model.forces import ForceSelection
 from ..model.trajectories import Trajectory
-from ..validation import real
+from ..validation import check_table, real
 from .baselines import (
     BaselineController,
-    check_keys,
     effective_masses,
     multipliers,
     per_row,
@@ -67,7 +66,7 @@ class ImpedanceGains:
         Raises:
             ScenarioError: An unknown key or a non-positive gain (names the key).
         """
-        check_keys(spec, key, IMPEDANCE_KEYS)
+        check_table(spec, key, IMPEDANCE_KEYS, ScenarioError)
         m, nv = coordinates.m, coordinates.nv
         c = real(spec.get("scale", 1.0), f"{key}.scale", positive=True, error=ScenarioError)
         if "bandwidth" in spec:

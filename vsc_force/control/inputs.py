@@ -50,11 +50,7 @@ class StepInputs:
             InvalidInput: A wrong type, shape or length; a non-finite entry; an entry
                 above :data:`MAX_MAGNITUDE`; t before the last sample.
         """
-        sq, sv, sf = self._shapes
-        if (type(t) is float and type(q) is _ARRAY and type(v) is _ARRAY and type(f) is _ARRAY
-                and q.dtype is _F64 and v.dtype is _F64 and f.dtype is _F64
-                and q.shape == sq and v.shape == sv and f.shape == sf
-                and t - t == 0.0 and (last_t is None or t >= last_t)
+        if (self.plain(t, q, v, f, last_t)
                 and q.dot(q) + v.dot(v) + f.dot(f) <= _MAX_SQUARED):
             return t, q, v, f  # the common case: NaN, inf and overflow fail the last test
         return self._checked(t, q, v, f, last_t)

@@ -28,8 +28,8 @@ from ..exceptions import ScenarioError
 from ..model.coordinates import ConstraintCoordinates, CoordinateState
 from ..model.forces import ForceSelection
 from ..model.trajectories import Trajectory
-from ..validation import real
-from .baselines import BaselineController, check_keys, multipliers, per_row, task_dynamics
+from ..validation import check_table, real
+from .baselines import BaselineController, multipliers, per_row, task_dynamics
 from .bounds import RobustBounds
 from .controller import Gains
 
@@ -71,7 +71,7 @@ class OscGains:
         Raises:
             ScenarioError: An unknown key or a non-positive gain (names the key).
         """
-        check_keys(spec, key, OSC_KEYS)
+        check_table(spec, key, OSC_KEYS, ScenarioError)
         n = vsc_gains.Kp.size
         c = real(spec.get("scale", 1.0), f"{key}.scale", positive=True, error=ScenarioError)
         omega = c * (per_row(spec["bandwidth"], f"{key}.bandwidth", n) if "bandwidth" in spec

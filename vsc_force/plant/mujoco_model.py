@@ -20,7 +20,7 @@ import pinocchio as pin
 from ..exceptions import InvalidInput, MujocoModelError, MujocoUnavailable
 from ..model.robot import Robot
 from ..model.surfaces import Cylinder, Plane, Sphere, Surface, SurfaceStack
-from ..validation import real, shown, vector
+from ..validation import check_table, real, shown, vector
 
 MUJOCO_EXTRA = "pip install 'vsc-force[mujoco]'"
 FRICTION_MODES = ("explicit", "contact")
@@ -80,11 +80,7 @@ class MujocoOptions:
         Raises:
             InvalidInput: An unknown key (lists the valid ones) or a bad value (names it).
         """
-        spec = dict(spec or {})
-        for name in spec:
-            if name not in cls.KEYS:
-                raise InvalidInput(f"{key}: unknown key {name!r}; valid keys are "
-                                   f"{list(cls.KEYS)}")
+        spec = dict(check_table(spec or {}, key, cls.KEYS, InvalidInput))
         out = {}
         if spec.get("timestep") is not None:
             out["timestep"] = real(spec["timestep"], f"{key}.timestep [s]", positive=True)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ScenarioError
-from ..validation import integer, real
+from ..validation import check_table, integer, real
 
 SENSOR_KEYS = ("noise_std", "bias", "delay_samples", "bandwidth_hz", "resolution", "range",
                "spikes")
@@ -62,13 +62,7 @@ def sensor_from_spec(spec: Mapping | None, key: str = "plant.sensor") -> SensorS
     """
     if spec is None:
         return SensorSpec()
-    if not isinstance(spec, Mapping):
-        raise ScenarioError(f"{key}: expected a table with keys {list(SENSOR_KEYS)}, got "
-                            f"{spec!r}")
-    for name in spec:
-        if name not in SENSOR_KEYS:
-            raise ScenarioError(f"{key}: unknown key {name!r}; valid keys are "
-                                f"{list(SENSOR_KEYS)}")
+    check_table(spec, key, SENSOR_KEYS, ScenarioError)
 
     def nonneg(name):
         return real(spec.get(name, 0.0), f"{key}.{name}", nonnegative=True, error=ScenarioError)
