@@ -141,6 +141,14 @@ class FastStep:
             raise InvalidSurface(SURFACE_FAILURES[status])
         return self.tau
 
+    def log_views(self) -> tuple[tuple[np.ndarray, ...], np.ndarray, int]:
+        """The buffers behind :meth:`log_arrays` and ε: ((r_p, ..., phi_hat), scalars, i).
+
+        Each call of the step overwrites them in place (ε = ``scalars[i]``), so a loop
+        that records every sample fetches them once.
+        """
+        return self._log_views, self._scalars, kern.SC_EPS
+
     def log_arrays(self) -> tuple[np.ndarray, ...]:
         """Copies of (r_p, r_pd, e_p, e_f, f_d, s, phi_hat) of the last call."""
         return tuple(view.copy() for view in self._log_views)

@@ -209,8 +209,3 @@ def contact_plant(spec: Mapping | None, rigid: Plant, key: str = "plant.contact"
         raise ScenarioError(f"{key}.stiffness: a compliant contact needs a stiffness [N/m]")
     return CompliantPlant(rigid, spec["stiffness"], spec.get("damping", 0.0))
 
-
-def penetration(plant, q: np.ndarray) -> np.ndarray:
-    """The penetration of each surface [m]: 0 for the rigid plant, else the engine's own."""
-    depth = getattr(plant, "penetration", None)  # compliant and MuJoCo engines have one
-    return np.zeros(plant.m) if depth is None else depth(q)

@@ -39,6 +39,7 @@ from .parameters import (
     ContactDynamics,
     PlantParameters,
     PlantWorld,
+    SampleForces,
 )
 
 _PROJECTION_ACCEPT = 1e-10
@@ -292,6 +293,19 @@ class Plant:
         if T is None:
             return out
         return replace(out, f=T @ out.F)
+
+    def sample(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> SampleForces:
+        """F, Φ, λ and the active set of :meth:`dynamics` at a state the plant returned.
+
+        The closed loop's reading at each sample (``simulate``): no input checks (q, v
+        come from :meth:`advance`, τ from the controller) and the arrays may be the
+        engine's buffers, valid until the plant's next call.
+
+        Raises:
+            SingularJacobian: The contact Jacobian of the active constraints lost rank.
+            SimulationDiverged: The dynamics are not finite at this state.
+        """
+        return self._engine.sample(t, q, v, tau, self._contacts.mask, self.unilateral)
 
     # ------------------------------------------------------------------ integration
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,

@@ -8,6 +8,7 @@ backends, and :class:`ContactDynamics` is what :meth:`Plant.dynamics` returns.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -124,6 +125,22 @@ class PlantWorld:
     def tau_eff(self, t: float, tau: np.ndarray) -> np.ndarray:
         """τ - f̄(t) (Eq. 1) [N or N m]."""
         return tau if self.disturbance is None else tau - self.disturbance(t)
+
+
+class SampleForces(NamedTuple):
+    """What a closed loop records of the plant at each sample (see ``Plant.sample``).
+
+    Attributes:
+        F: World force of the robot on the environment (3) [N].
+        phi: Φ(p(q)) (m).
+        lam: λ (m) [N per unit of ‖∇φ_i‖].
+        active: Which constraints were imposed (m; bool or 0/1).
+    """
+
+    F: np.ndarray
+    phi: np.ndarray
+    lam: np.ndarray
+    active: np.ndarray
 
 
 @dataclass(frozen=True)

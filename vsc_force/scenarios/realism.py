@@ -14,7 +14,6 @@ import numpy as np
 from ..control.conditioning import ConditionedController, force_input_from_spec
 from ..exceptions import ScenarioError
 from ..plant.actuators import JointLimits, saturate, torque_limits_from_spec
-from ..plant.compliant import penetration
 from ..plant.sensor import ForceSensor, advance_sampling, sensor_from_spec
 from ..validation import integer
 
@@ -48,16 +47,15 @@ class Realism:
             return T @ f_true_world
         return self.sensor.read(T @ self.sensor.filtered(f_true_world), first)
 
-    def advance(self, plant, t, q, v, tau, dt, substeps):
-        """One sample of the plant under the saturated torque, then the joint limits."""
-        tau, _ = saturate(tau, self.torque_limits)
+    def advance(self, plant, t, q, v, tau, dt, substeps, clipped: bool = False):
+        """One sample of the plant under the saturated torque, then the joint limits.
+
+        ``clipped``: τ comes from :attr:`stage`, which already clipped it to the limits.
+        """
+        if not clipped:
+            tau, _ = saturate(tau, self.torque_limits)
         q, v = advance_sampling(plant, self.sensor, t, q, v, tau, dt, substeps)
         return self.joint_limits.apply(t + dt, q, v, plant)
-
-    @staticmethod
-    def penetration(plant, q) -> np.ndarray:
-        """Penetration of each surface [m] (0 for the rigid plant)."""
-        return penetration(plant, q)
 
     def summary(self) -> dict:
         """summary.json entries."""

@@ -133,7 +133,6 @@ def simulate(experiment: Experiment, duration: float | None = None,
     model, data, frame_id = robot.model, robot.model.createData(), coords.frame_id
     kinematics, placement = pin.forwardKinematics, pin.updateFramePlacement
     jacobian, selection_matrix = surfaces_hat.jacobian, selection.matrix
-    dynamics = plant.dynamics
     T_fixed = (selection.matrix(np.zeros((m, 3))) if selection.kind == "direction"
                else None)  # fixed world directions: T does not depend on the state
     rec = {
@@ -152,14 +151,22 @@ def simulate(experiment: Experiment, duration: float | None = None,
     phi_, lam_, p_, F_, phihat_, eps_, active_, ftrue_, pen_ = (rec[k] for k in (
         "phi", "lam", "p", "F", "phi_hat", "eps", "active", "f_true", "penetration"))
     realism = experiment.realism or build_realism(experiment)  # sensor, limits (issue 11)
-    read, step, advance, depth = realism.read, realism.stage.step, realism.advance, \
-        realism.penetration
+    read, step, advance = realism.read, realism.stage.step, realism.advance
     run = None if experiment.approach is None else ApproachRun(experiment.approach,
                                                                realism.stage)  # issue 15
     plant.reset(None if run is None else experiment.approach.q_start)
     realism.reset()  # resets the controller too
     q, v = (experiment.q0.copy(), experiment.v0.copy()) if run is None else run.start()
     f0, step = (experiment.f0, step) if run is None else (np.zeros(m), run.step)
+    # The plant's forces at each sample without the checks and copies of dynamics(), and
+    # the compiled step's log buffers fetched once (None: read ctrl.log / run.log).
+    forces = getattr(plant, "sample", None) or plant.dynamics
+    live = None if run is not None else getattr(ctrl, "live_log", lambda: None)()
+    if live is not None:
+        (lrp, lrpd, lep, lef, lfd, ls, lphihat), scalars, i_eps = live
+    depth = getattr(plant, "penetration", None)  # compliant and MuJoCo engines
+    if depth is None:
+        pen_[:] = 0.0
     tau = None
     p0 = robot.frame_position(q, frame_id)
     wall = time.perf_counter()
@@ -173,18 +180,26 @@ def simulate(experiment: Experiment, duration: float | None = None,
         if tau is None:
             f = np.asarray(f0, dtype=float)
         else:
-            dyn = dynamics(t, q, v, tau)
+            dyn = forces(t, q, v, tau)
             f = read(dyn.F, T, f0)
         tau = step(t, q, v, f)  # finite, or the controller raised (SingularJacobian)
         if k == 0:
-            dyn = dynamics(t, q, v, tau)
-        _sanity(experiment, t, q, v, p - p0, dyn.F, dyn.phi)
-        log = ctrl.log if run is None else run.log
+            dyn = forces(t, q, v, tau)
+        F = dyn.F
+        _sanity(experiment, t, q, v, p - p0, F, dyn.phi)
         q_[k], v_[k], tau_[k], f_[k], p_[k] = q, v, tau, f, p
-        fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = log.f_d, log.r_p, log.r_pd, log.e_p, log.e_f
-        s_[k], phihat_[k], eps_[k] = log.s, log.phi_hat, log.eps
-        phi_[k], lam_[k], active_[k], F_[k] = dyn.phi, dyn.lam, dyn.active, dyn.F
-        ftrue_[k], pen_[k] = T @ dyn.F, depth(plant, q)
+        if live is not None:
+            fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = lfd, lrp, lrpd, lep, lef
+            s_[k], phihat_[k], eps_[k] = ls, lphihat, scalars[i_eps]
+        else:
+            log = ctrl.log if run is None else run.log
+            fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = (log.f_d, log.r_p, log.r_pd, log.e_p,
+                                                       log.e_f)
+            s_[k], phihat_[k], eps_[k] = log.s, log.phi_hat, log.eps
+        phi_[k], lam_[k], active_[k], F_[k] = dyn.phi, dyn.lam, dyn.active, F
+        ftrue_[k] = T @ F
+        if depth is not None:
+            pen_[k] = depth(q)
         D_hats[k], Ts_[k] = D_hat, T
         if progress is not None and k % every == 0:
             progress(t, duration)
@@ -196,7 +211,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
                 D_hats, Ts_ = D_hats[:n], Ts_[:n]
         if k == n - 1:
             break
-        q, v = advance(plant, t, q, v, tau, Ts, substeps)
+        q, v = advance(plant, t, q, v, tau, Ts, substeps, clipped=True)
     rec["t"] = np.arange(n) * Ts
     # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
     Dt = np.swapaxes(D_hats, 1, 2)

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from ...exceptions import InvalidSurface, SimulationDiverged, SingularJacobian
 from ..contacts import ContactSet
-from ..parameters import ContactDynamics, PlantWorld
+from ..parameters import ContactDynamics, PlantWorld, SampleForces
 
 WORLD = pin.Convention.WORLD
 """The ABA convention every engine uses: it leaves the world joint Jacobians in data.J."""
@@ -66,6 +66,16 @@ class PlantBackend(ABC):
         Returns:
             The dynamics with ``f = None`` (the front applies T).
         """
+
+    def sample(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+               mask: np.ndarray, resolve: bool) -> SampleForces:
+        """The forces of :meth:`dynamics` that a closed loop records at each sample.
+
+        Same arguments; the arrays may be the engine's buffers (valid until its next
+        call), so that the loop copies only what it keeps.
+        """
+        d = self.dynamics(t, q, v, tau, mask, resolve)
+        return SampleForces(d.F, d.phi, d.lam, d.active)
 
     @abstractmethod
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,

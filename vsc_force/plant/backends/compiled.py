@@ -15,7 +15,7 @@ from ...kernels import plant_stage as plant_kernel
 from ...kernels.jit import jit_available
 from ...validation import vector
 from ..contacts import ContactSet
-from ..parameters import ContactDynamics, PlantWorld
+from ..parameters import ContactDynamics, PlantWorld, SampleForces
 from .base import (
     FAILURES,
     WORLD,
@@ -85,6 +85,19 @@ class CompiledBackend(PlantBackend):
             name = plant_kernel.OUTPUT_NAMES[K.info()[0]]
             raise not_finite(t, name, out[name], q, v)
         return ContactDynamics(f=None, phi=K.phi.copy(), active=K.enforced.astype(bool), **out)
+
+    def sample(self, t, q, v, tau, mask, resolve) -> SampleForces:
+        """See :meth:`PlantBackend.sample`: the kernel's buffers, no copies."""
+        K, w, p = self.kernel, self.world, self.world.parameters
+        pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), WORLD)
+        pin.computeMinverse(w.model, w.data)
+        code = plant_kernel.evaluate(K.ptrs, v, mask, bool(resolve), p.friction,
+                                     p.sliding_regularization)
+        if code or not K.rank_is_clear():  # rare: the checked path raises what it should
+            d = self.dynamics(t, q, v, tau, mask, resolve)
+            return SampleForces(d.F, d.phi, d.lam, d.active)
+        out = K.outputs
+        return SampleForces(out["F"], K.phi, out["lam"], K.enforced)
 
     # ------------------------------------------------------------------ integration
     def advance(self, t, q, v, tau, dt, substeps, contacts: ContactSet):
