@@ -174,6 +174,7 @@ def sweep(scenario: str | Path, samples: int, *, workers: int | None = None,
                                   acceptance),
             "evaluations": search_result.evaluations,
             "generations": search_result.generations,
+            "vertices": search_result.vertices,
             "start_badness": search_result.start_badness,
             "certificate": certificate,
         }
