@@ -21,7 +21,7 @@ from vsc_force.campaigns import sweep
 
 
 def _load() -> str:
-    return "%.2f" % os.getloadavg()[0]
+    return f"{os.getloadavg()[0]:.2f}"
 
 
 def main() -> None:
