@@ -7,7 +7,8 @@ conditioned reading); the torque is clipped to the actuators' limits; after the 
 is clamped to ±integral_limit (anti-windup) and, while the torque saturates, kept at its
 value before the step (conditional integration). Defaults: range = 2 max|f_d| + 10 N
 (0 on the side a one-signed f_d never reaches), hold_samples = 1, integral_limit = Δ/K_f
-(so that K_f |∫e_f| ≤ Δ), no filter. See docs/theory.md.
+(so that K_f |∫e_f| ≤ Δ), no filter, no damping (``damping``: :mod:`.damping`, added to
+τ before the clip). See docs/theory.md.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ import numpy as np
 
 from ..exceptions import ScenarioError
 from ..validation import check_table, integer, real, vector
+from .damping import OFF as NO_DAMPING
+from .damping import DampingSpec, ForceLoopDamping, damping_from_spec
 
 FORCE_INPUT_KEYS = ("range", "hold_samples", "filter_hz", "integral_limit",
-                    "conditional_integration")
+                    "conditional_integration", "damping")
 DEFAULT_HOLD_SAMPLES = 1
 """A reading outside the range is an outlier for this many samples (docs/theory.md)."""
 OFF = "none"
@@ -39,6 +42,7 @@ class ForceInputSpec:
         filter_hz: Cut-off of the first-order low-pass on the reading [Hz]; 0: off.
         integral_limit: |∫e_f| ≤ integral_limit (m) [N s]; None: off.
         conditional_integration: Hold ∫e_f while the torque saturates.
+        damping: The force-loop damping added to τ (:class:`.damping.DampingSpec`).
     """
 
     range: tuple[np.ndarray, np.ndarray] | None
@@ -46,6 +50,7 @@ class ForceInputSpec:
     filter_hz: float
     integral_limit: np.ndarray | None
     conditional_integration: bool
+    damping: DampingSpec = NO_DAMPING
 
 
 def default_range(f_d_min: np.ndarray, f_d_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,7 +122,8 @@ def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
                        error=ScenarioError),
         integral_limit=limit("integral_limit", default_integral_limit(Kf, boundary_layer)
                              if switching else None),
-        conditional_integration=conditional)
+        conditional_integration=conditional,
+        damping=damping_from_spec(spec.get("damping"), f"{key}.damping"))
 
 
 class ConditionedController:
@@ -141,6 +147,8 @@ class ConditionedController:
         self.controller, self.spec, self.torque_limits = controller, spec, torque_limits
         self._a = (math.exp(-2.0 * math.pi * spec.filter_hz * sample_time)
                    if spec.filter_hz > 0.0 else 0.0)
+        self.damping = (ForceLoopDamping(spec.damping, sample_time) if spec.damping.on
+                        else None)
         self.reset()
 
     def __getattr__(self, name):
@@ -150,6 +158,8 @@ class ConditionedController:
     def reset(self) -> None:
         """Reset the controller, the filter and the counts."""
         self.controller.reset()
+        if self.damping is not None:
+            self.damping.reset()
         self._y: np.ndarray | None = None
         self._inside: np.ndarray | None = None   # the last reading inside the range
         self._run: np.ndarray | None = None      # consecutive samples outside it
@@ -197,6 +207,8 @@ class ConditionedController:
         guard = spec.integral_limit is not None or spec.conditional_integration
         before = ctrl.integral if guard else None
         tau = ctrl.step(t, q, v, fc)
+        if self.damping is not None and getattr(ctrl, "kind", None) in ("vsc", "nominal"):
+            tau = tau + self.damping.torque(q, v, fc, ctrl)
         self.samples += 1
         saturated = False
         limits = self.torque_limits
@@ -218,4 +230,12 @@ class ConditionedController:
         return {"force_input_clamped": int(self.clamped),
                 "force_input_held": int(self.held),
                 "force_input_clamped_fraction": self.clamped / n,
-                "torque_saturated_fraction": self.saturated / n}
+                "torque_saturated_fraction": self.saturated / n,
+                **self._damping_summary()}
+
+    def _damping_summary(self) -> dict:
+        d = self.damping
+        if d is None or d.gain is None:
+            return {}
+        return {"force_loop_damping": {"kind": d.spec.kind, "gain": d.gain.tolist(),
+                                       "normal_damping_rule": d.normal_damping.tolist()}}
