@@ -102,6 +102,8 @@ def test_the_term_is_the_formula_on_both_controller_paths(ums2, kind):
     from vsc_force.kernels.jit import jit_available
 
     spec = {"kind": kind, "gain": 0.003 if kind == "force_rate" else 2000.0, "filter_hz": 0.0}
+    if kind == "normal_velocity":
+        spec["slope_time"] = 0.0
     q, v = ums2.q0, np.array([0.2, -0.05])          # lift, reach [m/s]
     Ts = ums2.scenario.sample_time
     paths = [False] + ([True] if jit_available()[0] else [])
@@ -131,8 +133,9 @@ def test_the_velocity_term_dissipates_and_its_high_pass_forgets_a_constant_veloc
 
     q, v, f = ums2.q0, np.array([0.1, 0.3]), np.array([40.0])
     Ts = ums2.scenario.sample_time
-    raw = _stage(ums2, False, {"kind": "normal_velocity", "gain": 1000.0, "filter_hz": 0.0})
-    hp = _stage(ums2, False, {"kind": "normal_velocity", "gain": 1000.0, "filter_hz": 5.0})
+    raw = _stage(ums2, False, {"kind": "normal_velocity", "gain": 1000.0, "slope_time": 0.0})
+    hp = _stage(ums2, False, {"kind": "normal_velocity", "gain": 1000.0, "filter_hz": 5.0,
+                              "slope_time": 0.0})
     for stage in (raw, hp):
         stage.step(0.0, q, np.zeros(2), f)          # the first sample sets the gain
     tau_raw = raw.damping.torque(q, v, f, raw.controller)
@@ -141,3 +144,20 @@ def test_the_velocity_term_dissipates_and_its_high_pass_forgets_a_constant_veloc
     seen = [hp.damping.torque(q, v, f, hp.controller)[1] for _ in range(400)]
     np.testing.assert_allclose(seen[:3], [-1000.0 * v[1] * a ** n for n in (1, 2, 3)])
     assert abs(seen[-1]) < 1e-4                      # 0.5 s: a^400 ≈ 1.5e-7
+
+
+def test_the_slope_estimate_removes_sliding_along_a_tilted_wall_not_a_normal_push(ums2):
+    """UMS-2, estimate x = 0, true wall x = 0.3 y: sliding has Φ̂̇ = 0.3 ẏ, learnt in τ."""
+    q, f = ums2.q0, np.array([40.0])
+    stage = _stage(ums2, False, {"kind": "normal_velocity", "gain": 1000.0,
+                                 "slope_time": 0.05})
+    stage.step(0.0, q, np.zeros(2), f)
+    d = stage.damping
+    slide = np.array([0.2, 0.06])                     # [lift ẏ, reach ẋ]: along x = 0.3 y
+    first = d.torque(q, slide, f, stage.controller)[1]
+    assert first == pytest.approx(-1000.0 * 0.06, rel=1e-3)   # Θ = 0 at the start
+    for _ in range(800):                              # 1 s = 20 τ
+        last = d.torque(q, slide, f, stage.controller)[1]
+    assert abs(last) < 1e-6 and d.slope[0].tolist() == pytest.approx([0.0, 0.3, 0.0])
+    push = d.torque(q, np.array([0.0, 0.01]), f, stage.controller)   # along n̂: u = 0
+    assert push[1] == pytest.approx(-1000.0 * 0.01)

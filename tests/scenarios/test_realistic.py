@@ -89,6 +89,46 @@ def test_ums2_realistic_meets_the_limits_short():
     assert r.summary()["force_input_held"] >= 1
 
 
+NO_DAMPING = "controller.force_input.damping=none"
+
+
+def _force_metrics(r):
+    late = r.t >= 0.1
+    ft, fd = r.f_true[late, 0], r.f_d[late, 0]
+    return float(np.min(ft)), float(np.sqrt(np.mean((ft - fd) ** 2)) / np.mean(fd))
+
+
+def test_ums2_realistic_needs_the_controller_damping_short():
+    """The light wall (ζ = 0.15) with the law's damping off: it bounces within 0.5 s.
+
+    The damped case is ``test_ums2_realistic_meets_the_limits_short`` (same world).
+    """
+    ex = build_experiment(Scenario.load("ums2_realistic", ["duration=0.5", NO_DAMPING]))
+    assert not ex.realism.stage.spec.damping.on
+    r = simulate(ex, analyse=False)
+    f_min, rms = _force_metrics(r)
+    assert f_min == 0.0 and rms > 0.5                 # contact lost, rms error above 50 %
+
+
+@pytest.mark.slow
+def test_panda_realistic_needs_the_controller_damping():
+    f_min, rms = _force_metrics(_run("panda_realistic", [NO_DAMPING]))
+    assert f_min == 0.0 and rms > 0.5
+
+
+def test_the_realistic_scenarios_are_lightly_damped():
+    """ζ = c / (2 √(k m_n)) ≤ 0.2 with the true mass along the true normal at the start."""
+    for name in ("ums2_realistic", "panda_realistic"):
+        ex = build_experiment(Scenario.load(name, ["duration=0.01"]))
+        st = ex.coordinates.evaluate(ex.q0, ex.v0, check=False)
+        n = st.D[0] / np.linalg.norm(st.D[0])
+        m_n = 1.0 / (n @ st.terms.J @ np.linalg.solve(st.terms.M, st.terms.J.T) @ n)
+        contact = ex.scenario.data["plant"]["contact"]
+        zeta = contact["damping"] / (2.0 * np.sqrt(contact["stiffness"] * m_n))
+        assert 0.05 <= zeta <= 0.2, (name, zeta)
+        assert ex.realism.stage.spec.damping.kind == "normal_velocity"
+
+
 def test_conditioning_can_be_switched_off_as_documented():
     """The override of docs/sensing.md (a boolean inside [controller.force_input])."""
     off = ('controller.force_input={range = "none", integral_limit = "none", '

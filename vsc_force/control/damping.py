@@ -21,12 +21,16 @@ from ..model.transformed import transformed_dynamics
 from ..validation import check_table, real
 
 DAMPING_KINDS = ("none", "force_rate", "normal_velocity")
-DAMPING_KEYS = ("kind", "gain", "stiffness", "margin", "filter_hz")
+DAMPING_KEYS = ("kind", "gain", "stiffness", "margin", "filter_hz", "slope_time")
 RULE = "rule"
 DEFAULT_MARGIN = 1.5
 """σ of the gain rule c = σ (1 + δ_M/m̂) (K_s + ε₀/Δ) (docs/theory.md)."""
-DEFAULT_HIGHPASS_HZ = 5.0
-"""High-pass cut-off of Φ̂̇ for ``normal_velocity`` [Hz] (docs/theory.md)."""
+DEFAULT_HIGHPASS_HZ = 0.0
+"""High-pass cut-off of Φ̂̇ for ``normal_velocity`` [Hz] (docs/theory.md): off."""
+DEFAULT_SLOPE_TIME = 0.05
+"""Time constant of the sliding part of Φ̂̇ for ``normal_velocity`` [s] (docs/theory.md)."""
+SLOPE_SPEED = 0.01
+"""Sliding speed below which the slope estimate slows down (regularization) [m/s]."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,9 @@ class DampingSpec:
         margin: σ of the rule.
         filter_hz: force_rate: first-order low-pass of ḟ [Hz] (0: off);
             normal_velocity: first-order high-pass of Φ̂̇ [Hz] (0: off).
+        slope_time: normal_velocity: time constant of the estimate Θ of the part of Φ̂̇
+            the sliding velocity explains (Φ̂̇ ≈ Θ P̂ ṗ on a tilted surface), removed
+            before the damping [s] (0: off).
     """
 
     kind: str = "none"
@@ -48,6 +55,7 @@ class DampingSpec:
     stiffness: float = 0.0
     margin: float = DEFAULT_MARGIN
     filter_hz: float = 0.0
+    slope_time: float = 0.0
 
     @property
     def on(self) -> bool:
@@ -87,13 +95,18 @@ def damping_from_spec(spec, key: str = "controller.force_input.damping") -> Damp
     if kind == "force_rate" and gain is None and stiffness == 0.0:
         raise ScenarioError(f"{key}.stiffness: the force_rate rule kappa = c/k needs the "
                             "contact stiffness estimate [N/m] (or give gain = kappa [s])")
-    default_hz = DEFAULT_HIGHPASS_HZ if kind == "normal_velocity" else 0.0
+    velocity = kind == "normal_velocity"
+    default_hz = DEFAULT_HIGHPASS_HZ if velocity else 0.0
+    if not velocity and "slope_time" in spec:
+        raise ScenarioError(f"{key}.slope_time: only for kind = \"normal_velocity\"")
     return DampingSpec(
         kind=kind, gain=gain, stiffness=stiffness,
         margin=real(spec.get("margin", DEFAULT_MARGIN), f"{key}.margin", positive=True,
                     error=ScenarioError),
         filter_hz=real(spec.get("filter_hz", default_hz), f"{key}.filter_hz",
-                       nonnegative=True, error=ScenarioError))
+                       nonnegative=True, error=ScenarioError),
+        slope_time=real(spec.get("slope_time", DEFAULT_SLOPE_TIME if velocity else 0.0),
+                        f"{key}.slope_time", nonnegative=True, error=ScenarioError))
 
 
 def rule_damping(Ks_f: np.ndarray, epsilon: float, boundary_layer: float, delta_M: float,
@@ -126,6 +139,7 @@ class ForceLoopDamping:
         """Forget the previous sample and the gain of the rule."""
         self._prev: np.ndarray | None = None
         self._y: np.ndarray | None = None
+        self.slope: np.ndarray | None = None     # Θ (m x 3) [-]
         self.gain: np.ndarray | None = None      # κ (m) [s] or c_a (m) [N s/m]
         self.normal_damping: np.ndarray | None = None   # c (m) [N s/m] of the rule
 
@@ -172,11 +186,28 @@ class ForceLoopDamping:
             w = np.linalg.solve(T @ D.T, self.gain * rate)
         else:
             x = DJ @ v
+            if self.spec.slope_time:
+                x = self._unslide(x, D, J @ v)
             if self._a:   # high-pass: x minus its first-order low-pass
                 self._y = x.copy() if self._y is None else self._a * self._y + (1 - self._a) * x
                 x = x - self._y
             w = self.gain * x
         return -(DJ.T @ w)
+
+    def _unslide(self, x: np.ndarray, D: np.ndarray, pdot: np.ndarray) -> np.ndarray:
+        """Φ̂̇ minus Θ u, u = P̂ ṗ the velocity in the estimated tangent plane (updates Θ).
+
+        On a true surface tilted from the estimate, Φ̂̇ = Θ u with Θ fixed by the tilt (a
+        plane) or slowly varying (a curved surface); a normalized least-mean-squares step
+        Θ += (T_s/τ) r uᵀ / (‖u‖² + v₀²) on the residual r = Φ̂̇ − Θ u learns it in τ.
+        """
+        u = pdot - D.T @ np.linalg.solve(D @ D.T, D @ pdot)
+        if self.slope is None:
+            self.slope = np.zeros((x.size, 3))
+        r = x - self.slope @ u
+        self.slope += (self.Ts / self.spec.slope_time) * np.outer(r, u) / (
+            u @ u + SLOPE_SPEED**2)
+        return r
 
 
 def damping_notes(experiment, epsilon: float) -> tuple[list[str], list[str]]:
