@@ -1,7 +1,7 @@
 """Figures and numbers of docs/sensing.md: ``python docs/figures/sensing/make.py NAME``.
 
-Runs NAME with the VSC law, the nominal law and the VSC law without input conditioning,
-writes ``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table).
+Runs NAME with the VSC law, the nominal law, the VSC law without input conditioning (its
+force-loop damping kept) and without the force-loop damping, writes ``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table).
 """
 
 import json
@@ -19,8 +19,9 @@ from vsc_force.scenarios.schema import Scenario
 from vsc_force.scenarios.simulation import simulate
 
 OFF = ('controller.force_input={range = "none", integral_limit = "none", '
-       "conditional_integration = false}")
-RUNS = {"vsc": [], "nominal": ["controller.kind=nominal"], "vsc, no conditioning": [OFF]}
+       'conditional_integration = false, damping = {kind = "normal_velocity"}}')
+RUNS = {"vsc": [], "nominal": ["controller.kind=nominal"], "vsc, no conditioning": [OFF],
+        "vsc, no damping": ["controller.force_input.damping=none"]}
 
 
 def main(name: str) -> None:
@@ -58,7 +59,6 @@ def main(name: str) -> None:
             ax[0].plot(t, fd, "k--", lw=0.8, label="f_d")
             ax[0].set_ylim(0, 2.5 * fd.max())
             ax[0].set_ylabel("force [N]")
-            ax[0].legend(loc="upper right")
             ax[1].plot(t, 1e6 * r.penetration[:, 0])
             ax[1].set_ylabel("penetration [um]")
             for j in range(r.tau.shape[1]):
@@ -66,7 +66,10 @@ def main(name: str) -> None:
             ax[2].axhline(1, color="r")
             ax[2].axhline(-1, color="r")
             ax[2].set_ylabel("tau / limit")
+        if label == "vsc, no damping":
+            ax[0].plot(t, ft, lw=0.4, color="0.6", zorder=0, label="f_true, no damping")
         ax[3].plot(t, 1e3 * ep, lw=0.7, label=label)
+    ax[0].legend(loc="upper right")
     ax[3].set_ylabel("max |e_p| [mm]")
     ax[3].set_yscale("log")
     ax[3].legend()
