@@ -10,7 +10,6 @@ Routh-Hurwitz rule c_eff > (m/m̂) (K_s + ε/Δ). Derivation: docs/theory.md, "D
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np

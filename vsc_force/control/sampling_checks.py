@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.transformed import transformed_dynamics
+from .damping import damping_notes
 
 
 def critical_gain(delay: float) -> float:
@@ -152,7 +153,5 @@ def sampling_notes(experiment) -> tuple[list[str], list[str]]:
             warnings.append(f"force gain controller.Kf = {kf:g} is too high for the sensor's "
                             f"delay ({chk.force_delay:.3g} samples in the force loop): Remark 8 "
                             f"allows K_f <= {chk.kf_max:.3g}; lower Kf or the delay")
-    from .damping import damping_notes   # issue 11: the force-loop damping
-
     more = damping_notes(experiment, chk.epsilon)
     return warnings + more[0], notes + more[1]

@@ -1,7 +1,10 @@
 """Figures and numbers of docs/sensing.md: ``python docs/figures/sensing/make.py NAME``.
 
 Runs NAME with the VSC law, the nominal law, the VSC law without input conditioning (its
-force-loop damping kept) and without the force-loop damping, writes ``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table).
+force-loop damping kept) and without the force-loop damping, writes
+``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table);
+``python docs/figures/sensing/make.py --table`` rewrites the table of docs/sensing.md from
+the JSON files.
 """
 
 import json
@@ -81,5 +84,36 @@ def main(name: str) -> None:
         json.dump(out, fh, indent=1)
 
 
+def table(names=("ums2_realistic", "panda_realistic")) -> None:
+    """Rewrite the table between the ``<!-- results -->`` markers of docs/sensing.md."""
+    import re
+    from pathlib import Path
+
+    lines = ["| scenario | law | min f_true (t ≥ 0.1 s) [N] | max \\|e_p\\| [mm] | "
+             "rms(f_true − f_d) / mean f_d | max \\|τ\\|/limit | max penetration [mm] | "
+             "spikes | held / clamped | contact events |", "|" + "---|" * 10]
+    for name in names:
+        with open(f"docs/figures/sensing/{name}.json") as fh:
+            data = json.load(fh)
+        for label, d in data.items():
+            if "diverged_at_s" in d:
+                lines.append(f"| {name} | {label} | diverged at t = {d['diverged_at_s']:.3g} s "
+                             "(the arm left) | | | | | | | |")
+                continue
+            lines.append(
+                f"| {name} | {label} | {d['min_f_true_after_0.1']:.2f} | "
+                f"{d['max_abs_e_p_after_0.1_mm']:.3f} | {d['rms_ftrue_minus_fd_pct']:.2f} % | "
+                f"{d['max_tau_over_limit']:.3f} | {d['max_penetration_mm']:.4f} | "
+                f"{d['spikes']} | {d['held']} / {d['clamped']} | {d['contact_events']} |")
+    path = Path("docs/sensing.md")
+    text = path.read_text(encoding="utf-8")
+    new = "<!-- results -->\n" + "\n".join(lines) + "\n<!-- /results -->"
+    text = re.sub(r"<!-- results -->.*?<!-- /results -->", lambda _: new, text, flags=re.S)
+    path.write_text(text, encoding="utf-8")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if sys.argv[1] == "--table":
+        table()
+    else:
+        main(sys.argv[1])
