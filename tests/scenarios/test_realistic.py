@@ -116,17 +116,18 @@ def test_panda_realistic_needs_the_controller_damping():
     assert f_min == 0.0 and rms > 0.5
 
 
-def test_the_realistic_scenarios_are_lightly_damped():
+@pytest.mark.parametrize("name", [
+    "ums2_realistic", pytest.param("panda_realistic", marks=pytest.mark.slow)])
+def test_the_realistic_scenarios_are_lightly_damped(name):
     """ζ = c / (2 √(k m_n)) ≤ 0.2 with the true mass along the true normal at the start."""
-    for name in ("ums2_realistic", "panda_realistic"):
-        ex = build_experiment(Scenario.load(name, ["duration=0.01"]))
-        st = ex.coordinates.evaluate(ex.q0, ex.v0, check=False)
-        n = st.D[0] / np.linalg.norm(st.D[0])
-        m_n = 1.0 / (n @ st.terms.J @ np.linalg.solve(st.terms.M, st.terms.J.T) @ n)
-        contact = ex.scenario.data["plant"]["contact"]
-        zeta = contact["damping"] / (2.0 * np.sqrt(contact["stiffness"] * m_n))
-        assert 0.05 <= zeta <= 0.2, (name, zeta)
-        assert ex.realism.stage.spec.damping.kind == "normal_velocity"
+    ex = build_experiment(Scenario.load(name, ["duration=0.01"]))
+    st = ex.coordinates.evaluate(ex.q0, ex.v0, check=False)
+    n = st.D[0] / np.linalg.norm(st.D[0])
+    m_n = 1.0 / (n @ st.terms.J @ np.linalg.solve(st.terms.M, st.terms.J.T) @ n)
+    contact = ex.scenario.data["plant"]["contact"]
+    zeta = contact["damping"] / (2.0 * np.sqrt(contact["stiffness"] * m_n))
+    assert 0.05 <= zeta <= 0.2, zeta
+    assert ex.realism.stage.spec.damping.kind == "normal_velocity"
 
 
 def test_conditioning_can_be_switched_off_as_documented():

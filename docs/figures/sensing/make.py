@@ -69,8 +69,6 @@ def main(name: str) -> None:
             ax[2].axhline(1, color="r")
             ax[2].axhline(-1, color="r")
             ax[2].set_ylabel("tau / limit")
-        if label == "vsc, no damping":
-            ax[0].plot(t, ft, lw=0.4, color="0.6", zorder=0, label="f_true, no damping")
         ax[3].plot(t, 1e3 * ep, lw=0.7, label=label)
     ax[0].legend(loc="upper right")
     ax[3].set_ylabel("max |e_p| [mm]")
