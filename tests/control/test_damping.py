@@ -161,3 +161,41 @@ def test_the_slope_estimate_removes_sliding_along_a_tilted_wall_not_a_normal_pus
     assert abs(last) < 1e-6 and d.slope[0].tolist() == pytest.approx([0.0, 0.3, 0.0])
     push = d.torque(q, np.array([0.0, 0.01]), f, stage.controller)   # along n̂: u = 0
     assert push[1] == pytest.approx(-1000.0 * 0.01)
+
+
+def test_check_reports_the_damping_and_warns_on_a_weak_or_strong_gain():
+    from vsc_force.control.sampling_checks import sampling_notes
+
+    ex = build_experiment(Scenario.load("ums2_realistic", ["duration=0.5"]))
+    warnings, notes = sampling_notes(ex)
+    assert not warnings
+    (note,) = [n for n in notes if n.startswith("force-loop damping")]
+    assert "c_a = [4061.9] N s/m" in note and "rho_d = c T_s/m_hat = 0.635" in note
+    for gain, what in ((1000.0, "below the Routh-Hurwitz bound"), (20000.0, "too strong")):
+        ex = build_experiment(Scenario.load("ums2_realistic", [
+            "duration=0.5", f"controller.force_input.damping.gain={gain}"]))
+        warnings, _ = sampling_notes(ex)
+        assert len(warnings) == 1 and what in warnings[0]
+        assert "controller.force_input.damping" in warnings[0]
+    off = build_experiment(Scenario.load("ums2_realistic", ["duration=0.5",
+                                                            "controller.force_input.damping=none"]))
+    assert not [n for n in sampling_notes(off)[1] if n.startswith("force-loop damping")]
+
+
+@pytest.mark.slow
+def test_a_damped_run_is_the_same_on_both_controller_paths(monkeypatch):
+    """0.25 s of ums2_realistic on the compiled and the numpy controller (and plant)."""
+    from vsc_force.kernels.jit import jit_available
+    from vsc_force.scenarios.simulation import simulate
+
+    if not jit_available()[0]:
+        pytest.skip("numba is not available")
+    runs = []
+    for flag in ("0", "1"):
+        monkeypatch.setenv("VSC_FORCE_NO_JIT", flag) if flag == "1" else \
+            monkeypatch.delenv("VSC_FORCE_NO_JIT", raising=False)
+        ex = build_experiment(Scenario.load("ums2_realistic", ["duration=0.25"]))
+        assert ex.controller.path == ("numpy" if flag == "1" else "compiled")
+        runs.append(simulate(ex, analyse=False))
+    np.testing.assert_allclose(runs[0].tau, runs[1].tau, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(runs[0].f_true, runs[1].f_true, rtol=0, atol=1e-6)
