@@ -26,7 +26,7 @@ DEFAULT_MARGIN = 1.5
 """σ of the gain rule c = σ (1 + δ_M/m̂) (K_s + ε₀/Δ) (docs/theory.md)."""
 DEFAULT_HIGHPASS_HZ = 0.0
 """High-pass cut-off of Φ̂̇ for ``normal_velocity`` [Hz] (docs/theory.md): off."""
-DEFAULT_SLOPE_TIME = 0.05
+DEFAULT_SLOPE_TIME = 0.2
 """Time constant of the sliding part of Φ̂̇ for ``normal_velocity`` [s] (docs/theory.md)."""
 SLOPE_SPEED = 0.01
 """Sliding speed below which the slope estimate slows down (regularization) [m/s]."""

@@ -32,6 +32,8 @@ RAW = 'controller.force_input.damping={kind = "normal_velocity", slope_time = 0.
 ROWS = [
     ("ums2_realistic (1e6, c = 1000)", "normal_velocity (default)", "ums2_realistic", []),
     ("ums2_realistic (1e6, c = 1000)", "none", "ums2_realistic", [NONE]),
+    ("ums2_realistic (1e6, c = 1000)", "normal_velocity, slope_time 0.05 s", "ums2_realistic",
+     ["controller.force_input.damping.slope_time=0.05"]),
     ("ums2_realistic (1e6, c = 1000)", "normal_velocity, high-pass 5 Hz, no slope",
      "ums2_realistic", [HP5]),
     ("ums2_realistic (1e6, c = 1000)", "normal_velocity, no high-pass, no slope",
@@ -40,6 +42,8 @@ ROWS = [
      ['controller.force_input.damping={kind = "force_rate", stiffness = 1.0e6}']),
     ("ums2 on 3e5 N/m (c = 530, ζ = 0.15)", "normal_velocity (default)", "ums2_realistic",
      _soft(3.0e5, 530.0)),
+    ("ums2 on 3e5 N/m (c = 530)", "normal_velocity, slope_time 0.05 s", "ums2_realistic",
+     [*_soft(3.0e5, 530.0), "controller.force_input.damping.slope_time=0.05"]),
     ("ums2 on 3e5 N/m (c = 530)", "none", "ums2_realistic", [*_soft(3.0e5, 530.0), NONE]),
     ("ums2 on 3e5 N/m (c = 530)", "normal_velocity, high-pass 5 Hz, no slope",
      "ums2_realistic", [*_soft(3.0e5, 530.0), HP5]),
