@@ -5,10 +5,9 @@ between the ``<!-- damping -->`` markers of docs/sensing.md (numbers also in dam
 """
 
 import json
-import re
-from pathlib import Path
 
 import numpy as np
+from make import rewrite_table  # this folder's make.py (the script's directory is on sys.path)
 
 from vsc_force.exceptions import SimulationDiverged
 from vsc_force.scenarios.experiment import build_experiment
@@ -104,11 +103,7 @@ def main() -> None:
                      f"{m['rms_pct']:.2f} % | {ev} |")
     with open("docs/figures/sensing/damping.json", "w") as fh:
         json.dump(out, fh, indent=1, ensure_ascii=False)
-    path = Path("docs/sensing.md")
-    text = path.read_text(encoding="utf-8")
-    table = "<!-- damping -->\n" + "\n".join(lines) + "\n<!-- /damping -->"
-    text = re.sub(r"<!-- damping -->.*?<!-- /damping -->", lambda _: table, text, flags=re.S)
-    path.write_text(text, encoding="utf-8")
+    rewrite_table("damping", lines)
 
 
 if __name__ == "__main__":

@@ -84,9 +84,6 @@ def main(name: str) -> None:
 
 def table(names=("ums2_realistic", "panda_realistic")) -> None:
     """Rewrite the table between the ``<!-- results -->`` markers of docs/sensing.md."""
-    import re
-    from pathlib import Path
-
     lines = ["| scenario | law | min f_true (t ≥ 0.1 s) [N] | max \\|e_p\\| [mm] | "
              "rms(f_true − f_d) / mean f_d | max \\|τ\\|/limit | max penetration [mm] | "
              "spikes | held / clamped | contact events |", "|" + "---|" * 10]
@@ -103,11 +100,19 @@ def table(names=("ums2_realistic", "panda_realistic")) -> None:
                 f"{d['max_abs_e_p_after_0.1_mm']:.3f} | {d['rms_ftrue_minus_fd_pct']:.2f} % | "
                 f"{d['max_tau_over_limit']:.3f} | {d['max_penetration_mm']:.4f} | "
                 f"{d['spikes']} | {d['held']} / {d['clamped']} | {d['contact_events']} |")
-    path = Path("docs/sensing.md")
-    text = path.read_text(encoding="utf-8")
-    new = "<!-- results -->\n" + "\n".join(lines) + "\n<!-- /results -->"
-    text = re.sub(r"<!-- results -->.*?<!-- /results -->", lambda _: new, text, flags=re.S)
-    path.write_text(text, encoding="utf-8")
+    rewrite_table("results", lines)
+
+
+def rewrite_table(marker: str, lines: list[str], path: str = "docs/sensing.md") -> None:
+    """Replace what stands between ``<!-- marker -->`` and ``<!-- /marker -->`` by lines."""
+    import re
+    from pathlib import Path
+
+    doc = Path(path)
+    new = f"<!-- {marker} -->\n" + "\n".join(lines) + f"\n<!-- /{marker} -->"
+    text = re.sub(f"<!-- {marker} -->.*?<!-- /{marker} -->", lambda _: new,
+                  doc.read_text(encoding="utf-8"), flags=re.S)
+    doc.write_text(text, encoding="utf-8")
 
 
 if __name__ == "__main__":
