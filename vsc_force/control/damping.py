@@ -3,8 +3,9 @@
 The paper's law has no feedback on the normal velocity: on a compliant wall the force
 loop is damped by the wall only. This stage adds, along the estimated normals, either
 −κ ḟ (``force_rate``, ḟ the backward difference of the conditioned reading) or
-−c_a Φ̂̇ (``normal_velocity``, Φ̂̇ = D̂ J v high-passed), with a default gain from the
-Routh-Hurwitz rule c_eff > (m/m̂) (K_s + ε/Δ). Derivation: docs/theory.md, "Damping".
+−c_a Φ̂̇ (``normal_velocity``, Φ̂̇ = D̂ J v less its part the sliding explains), with a
+default gain from the Routh-Hurwitz rule c > (m/m̂) (K_s + ε/Δ). Derivation:
+docs/theory.md, "Damping of the force loop on a compliant contact".
 """
 
 from __future__ import annotations
@@ -159,8 +160,8 @@ class ForceLoopDamping:
         """The damping torque (nv) at a sample, after ``ctrl.step`` (updates the state).
 
         τ_d = −(D̂ J)ᵀ w with w = (T D̂ᵀ)⁻¹ κ ḟ (force_rate: −κ ḟ as a contact force along
-        the estimated normals, the form of the law's B̂ f) or w = c_a HP(D̂ J v)
-        (normal_velocity: −c_a Φ̂̇ on the rows Φ̂ of r).
+        the estimated normals, the form of the law's B̂ f) or w = c_a r (normal_velocity:
+        −c_a Φ̂̇ on the rows Φ̂ of r, Φ̂̇ = D̂ J v less Θ u and/or high-passed).
         """
         cc = ctrl.coordinates
         model = cc.robot.model
@@ -172,17 +173,20 @@ class ForceLoopDamping:
         J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
         D = cc.surfaces.jacobian(data.oMf[fid].translation)
         DJ = D @ J
-        T = ctrl.force_selection.matrix(D)
+        rate_kind = self.spec.kind == "force_rate"
+        T = ctrl.force_selection.matrix(D) if rate_kind or self.gain is None else None
         if self.gain is None:
             self.gain = self._gain(ctrl, q, v, D, T)
-        if self.spec.kind == "force_rate":
+        if rate_kind:
             x = np.asarray(fc, dtype=float)
             rate = np.zeros_like(x) if self._prev is None else (x - self._prev) / self.Ts
             self._prev = x.copy()
             if self._a:
                 rate = rate if self._y is None else self._a * self._y + (1 - self._a) * rate
                 self._y = rate
-            w = np.linalg.solve(T @ D.T, self.gain * rate)
+            TD = T @ D.T
+            w = self.gain * rate / TD[0, 0] if x.size == 1 else np.linalg.solve(
+                TD, self.gain * rate)
         else:
             x = DJ @ v
             if self.spec.slope_time:
@@ -200,12 +204,16 @@ class ForceLoopDamping:
         plane) or slowly varying (a curved surface); a normalized least-mean-squares step
         Θ += (T_s/τ) r uᵀ / (‖u‖² + v₀²) on the residual r = Φ̂̇ − Θ u learns it in τ.
         """
-        u = pdot - D.T @ np.linalg.solve(D @ D.T, D @ pdot)
+        if x.size == 1:    # the common case, without a linear solve
+            n = D[0]
+            u = pdot - n * (float(n @ pdot) / float(n @ n))
+        else:
+            u = pdot - D.T @ np.linalg.solve(D @ D.T, D @ pdot)
         if self.slope is None:
             self.slope = np.zeros((x.size, 3))
         r = x - self.slope @ u
-        self.slope += (self.Ts / self.spec.slope_time) * np.outer(r, u) / (
-            u @ u + SLOPE_SPEED**2)
+        step = (self.Ts / self.spec.slope_time) / (float(u @ u) + SLOPE_SPEED**2)
+        self.slope += (step * r)[:, None] * u[None, :]
         return r
 
 
