@@ -1,7 +1,10 @@
 """Figures and numbers of docs/sensing.md: ``python docs/figures/sensing/make.py NAME``.
 
-Runs NAME with the VSC law, the nominal law and the VSC law without input conditioning,
-writes ``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table).
+Runs NAME with the VSC law, the nominal law, the VSC law without input conditioning (its
+force-loop damping kept) and without the force-loop damping, writes
+``docs/figures/sensing/NAME.png`` and ``NAME.json`` (the numbers of the table);
+``python docs/figures/sensing/make.py --table`` rewrites the table of docs/sensing.md from
+the JSON files.
 """
 
 import json
@@ -19,8 +22,9 @@ from vsc_force.scenarios.schema import Scenario
 from vsc_force.scenarios.simulation import simulate
 
 OFF = ('controller.force_input={range = "none", integral_limit = "none", '
-       "conditional_integration = false}")
-RUNS = {"vsc": [], "nominal": ["controller.kind=nominal"], "vsc, no conditioning": [OFF]}
+       'conditional_integration = false, damping = {kind = "normal_velocity"}}')
+RUNS = {"vsc": [], "nominal": ["controller.kind=nominal"], "vsc, no conditioning": [OFF],
+        "vsc, no damping": ["controller.force_input.damping=none"]}
 
 
 def main(name: str) -> None:
@@ -58,7 +62,6 @@ def main(name: str) -> None:
             ax[0].plot(t, fd, "k--", lw=0.8, label="f_d")
             ax[0].set_ylim(0, 2.5 * fd.max())
             ax[0].set_ylabel("force [N]")
-            ax[0].legend(loc="upper right")
             ax[1].plot(t, 1e6 * r.penetration[:, 0])
             ax[1].set_ylabel("penetration [um]")
             for j in range(r.tau.shape[1]):
@@ -67,6 +70,7 @@ def main(name: str) -> None:
             ax[2].axhline(-1, color="r")
             ax[2].set_ylabel("tau / limit")
         ax[3].plot(t, 1e3 * ep, lw=0.7, label=label)
+    ax[0].legend(loc="upper right")
     ax[3].set_ylabel("max |e_p| [mm]")
     ax[3].set_yscale("log")
     ax[3].legend()
@@ -78,5 +82,41 @@ def main(name: str) -> None:
         json.dump(out, fh, indent=1)
 
 
+def table(names=("ums2_realistic", "panda_realistic")) -> None:
+    """Rewrite the table between the ``<!-- results -->`` markers of docs/sensing.md."""
+    lines = ["| scenario | law | min f_true (t ≥ 0.1 s) [N] | max \\|e_p\\| [mm] | "
+             "rms(f_true − f_d) / mean f_d | max \\|τ\\|/limit | max penetration [mm] | "
+             "spikes | held / clamped | contact events |", "|" + "---|" * 10]
+    for name in names:
+        with open(f"docs/figures/sensing/{name}.json") as fh:
+            data = json.load(fh)
+        for label, d in data.items():
+            if "diverged_at_s" in d:
+                lines.append(f"| {name} | {label} | diverged at t = {d['diverged_at_s']:.3g} s "
+                             "(the arm left) | | | | | | | |")
+                continue
+            lines.append(
+                f"| {name} | {label} | {d['min_f_true_after_0.1']:.2f} | "
+                f"{d['max_abs_e_p_after_0.1_mm']:.3f} | {d['rms_ftrue_minus_fd_pct']:.2f} % | "
+                f"{d['max_tau_over_limit']:.3f} | {d['max_penetration_mm']:.4f} | "
+                f"{d['spikes']} | {d['held']} / {d['clamped']} | {d['contact_events']} |")
+    rewrite_table("results", lines)
+
+
+def rewrite_table(marker: str, lines: list[str], path: str = "docs/sensing.md") -> None:
+    """Replace what stands between ``<!-- marker -->`` and ``<!-- /marker -->`` by lines."""
+    import re
+    from pathlib import Path
+
+    doc = Path(path)
+    new = f"<!-- {marker} -->\n" + "\n".join(lines) + f"\n<!-- /{marker} -->"
+    text = re.sub(f"<!-- {marker} -->.*?<!-- /{marker} -->", lambda _: new,
+                  doc.read_text(encoding="utf-8"), flags=re.S)
+    doc.write_text(text, encoding="utf-8")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if sys.argv[1] == "--table":
+        table()
+    else:
+        main(sys.argv[1])
