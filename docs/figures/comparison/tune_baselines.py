@@ -14,10 +14,15 @@ k_I together, impedance's every axis). Cost = rms e_p / 1 mm + rms e_f / (2 % of
 f_d); a diverged run or a lost contact costs infinity. c starts on :data:`FIRST` and the
 range grows by factors of 2 (down to :data:`LOWEST`, up to :data:`HIGHEST`) while the
 best c is on its edge, so that the best c is bracketed: the cost rises (or the loop
-diverges, the sampling limit) on both sides of it, or the table says it is not. Among the
-costs within 10 % of the best the c nearest the rule c = 1 is kept (leaving the VSC's
-bandwidth must buy more than 10 %). Each run is appended to ``tuning_runs.jsonl`` (a
-rerun resumes); writes ``tuning.json`` next to this file and prints the Markdown table of
+diverges, the sampling limit) on both sides of it, or the table says it is not. A c is
+**admissible** only with a gain margin: MARGIN c (twice the bandwidth, 6 dB) must also run
+on the nominal world without diverging or losing contact (the search runs it). Among the
+admissible costs within 10 % of the best admissible one the c nearest the rule c = 1 is
+kept (leaving the VSC's bandwidth must buy more than 10 %); the kept c is then run on the
+scenario's own, uncertain world for its full duration, and if it diverges there (beyond
+DIVERGED m of its initial error) it is dropped and the next kept (docs/comparison.md).
+Each run is appended to ``tuning_runs.jsonl`` (a rerun resumes); writes ``tuning.json``
+next to this file and prints the Markdown table of
 docs/comparison.md and the TOML lines the built-in scenarios carry
 (``[controller.osc] scale = c``; ``--write`` puts them there). Arm scenarios start
 moving at t = 0.5-1 s: search them with ``--duration 1.5`` (the UMS-2 ones move from
@@ -36,6 +41,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import numpy as np
 from common import BASELINES, GAIN_TABLE, HERE, run
 
 from vsc_force.exceptions import VscForceError
@@ -44,6 +50,10 @@ from vsc_force.scenarios.schema import builtin_dir
 FIRST = (1.0, 4.0, 16.0, 32.0)
 LOWEST, HIGHEST = 1.0 / 32, 256.0
 KEEP_WITHIN = 1.10
+MARGIN = 2.0
+"""Gain margin: a kept c must leave MARGIN c stable on the nominal world (6 dB)."""
+DIVERGED = 0.2
+"""[m] beyond the initial error: the own-world run diverged (the tests' bound)."""
 RUNS = HERE / "tuning_runs.jsonl"
 ORDER = ("ums2_paper", "ums2_paper_reaching", "ums2_realistic", "panda_tilted_plane",
          "ur5_sphere", "kinova_plane", "panda_groove", "ur5_ellipsoid", "panda_realistic")
@@ -51,73 +61,139 @@ ORDER = ("ums2_paper", "ums2_paper_reaching", "ums2_realistic", "panda_tilted_pl
 
 
 def evaluate(job):
-    """One candidate on the nominal world: (job, cost, summary numbers)."""
-    name, kind, c, duration = job
+    """One candidate: (job, cost, summary numbers).
+
+    ``world = "nominal"``: the cost over the first ``duration`` seconds of the nominal
+    world. ``world = "own"``: the scenario's own, uncertain world for its full duration;
+    the cost is 0 if the run does not diverge (it stays finite and within DIVERGED m of
+    its initial error, the bound of the tests) and infinite if it does.
+    """
+    name, kind, c, duration, world = job
+    nominal = world == "nominal"
     try:
-        s = run(name, kind, [f"controller.{GAIN_TABLE[kind]}.scale={c}"], nominal=True,
-                duration=duration)
+        s = run(name, kind, [f"controller.{GAIN_TABLE[kind]}.scale={c}"], nominal=nominal,
+                duration=duration if nominal else None, natural=_initial_error)
     except VscForceError as err:
         return job, math.inf, {"error": str(err).splitlines()[0]}
+    keep = {k: s[k] for k in ("max_abs_position_error", "rms_position_error", "rms_force_error",
+                              "mean_desired_force", "contact_lost",
+                              "torque_saturated_fraction", "max_torque_ratio",
+                              "initial_position_error")}
+    if not nominal:
+        ok = s["max_abs_position_error"] < DIVERGED + s["initial_position_error"]
+        return job, (0.0 if ok else math.inf), keep
     cost = (s["rms_position_error"] / 1e-3
             + s["rms_force_error"] / (0.02 * s["mean_desired_force"]))
     if s["contact_lost"] or not math.isfinite(cost):
         cost = math.inf
-    keep = {k: s[k] for k in ("max_abs_position_error", "rms_position_error", "rms_force_error",
-                              "mean_desired_force", "contact_lost",
-                              "torque_saturated_fraction", "max_torque_ratio")}
     return job, cost, keep
 
 
-def kept_scale(costs: dict[float, float]) -> tuple[float, bool]:
-    """(the kept c, whether the best c is inside the range).
+def _initial_error(experiment, result) -> dict:
+    """The initial max |e_p(0)| [m]: the reaching scenario starts 0.1 m off its path."""
+    return {"initial_position_error": float(np.max(np.abs(result.e_p[0])))}
 
-    Kept: among the c whose cost is within KEEP_WITHIN of the best, the one nearest the
-    rule c = 1 (in log c): leaving the VSC's bandwidth must buy more than 10 %.
+
+def admissible(costs: dict[float, float], fragile=frozenset()) -> dict[float, float]:
+    """The admissible costs.
+
+    Those of the c that keep the gain margin (c and MARGIN c finite on the nominal world)
+    and are not ``fragile`` (diverged on the scenario's own world).
     """
-    best_c = min(costs, key=costs.get)
-    best = costs[best_c]
-    near = [c for c, v in costs.items() if v <= best * KEEP_WITHIN]
+    return {c: v for c, v in costs.items() if c not in fragile
+            and math.isfinite(v) and math.isfinite(costs.get(MARGIN * c, math.inf))}
+
+
+def kept_scale(costs: dict[float, float], fragile=frozenset()) -> tuple[float, bool]:
+    """(the kept c, whether the best admissible c is inside the range).
+
+    Kept: among the admissible c whose cost is within KEEP_WITHIN of the best admissible
+    one, the one nearest the rule c = 1 (in log c): leaving the VSC's bandwidth must buy
+    more than 10 %. Raises ``ValueError`` when no c is admissible.
+    """
+    adm = admissible(costs, fragile)
+    if not adm:
+        raise ValueError("no scale keeps the gain margin")
+    best_c = min(adm, key=adm.get)
+    near = [c for c, v in adm.items() if v <= adm[best_c] * KEEP_WITHIN]
     kept = min(near, key=lambda c: (abs(math.log(c)), c))
     return kept, min(costs) < best_c < max(costs)
 
 
-def next_scales(costs: dict[float, float]) -> list[float]:
-    """The scales to add: one step past an edge that holds the best cost."""
+def next_scales(costs: dict[float, float], fragile=frozenset()) -> list[float]:
+    """The scales to run on the nominal world next.
+
+    MARGIN c for each candidate c within KEEP_WITHIN of the best candidate and not yet
+    margin-checked, then one step below the low edge while it holds the best admissible
+    cost.
+    """
     if not costs:
         return list(FIRST)
-    best_c = min(costs, key=costs.get)
-    if math.isinf(costs[best_c]):
-        return [c for c in (min(costs) / 2,) if c >= LOWEST]
-    if best_c == max(costs) and 2 * best_c <= HIGHEST:
-        return [2 * best_c]
-    if best_c == min(costs) and best_c / 2 >= LOWEST:
-        return [best_c / 2]
-    return []
+    lower = [c for c in (min(costs) / 2,) if c >= LOWEST]
+    # Candidates: finite, not fragile, MARGIN c within the range and not run yet or finite.
+    open_ = {c: v for c, v in costs.items() if c not in fragile and math.isfinite(v)
+             and MARGIN * c <= HIGHEST and math.isfinite(costs.get(MARGIN * c, 0.0))}
+    if not open_:
+        return lower
+    best = min(open_.values())
+    missing = sorted({MARGIN * c for c, v in open_.items()
+                      if v <= best * KEEP_WITHIN and MARGIN * c not in costs})
+    if missing:
+        return missing
+    adm = admissible(costs, fragile)
+    return lower if min(adm, key=adm.get) == min(costs) else []
 
 
-def load_runs(duration: float) -> dict:
-    """The finished runs of this duration: {(name, kind): {c: (cost, numbers)}}."""
+def load_runs(duration: float) -> tuple[dict, dict]:
+    """The finished runs.
+
+    ({(name, kind): {c: (cost, numbers)}} on the nominal world over ``duration``, the same
+    for the own-world checks (cost 0 or infinity)).
+    """
     done: dict = {}
+    own: dict = {}
     if RUNS.is_file():
         for line in RUNS.read_text().splitlines():
             r = json.loads(line)
-            if r["duration"] == duration:
-                cost = math.inf if r["cost"] is None else r["cost"]
+            cost = math.inf if r["cost"] is None else r["cost"]
+            if r.get("world", "nominal") == "own":
+                own.setdefault((r["name"], r["kind"]), {})[r["scale"]] = (cost, r["run"])
+            elif r["duration"] == duration:
                 done.setdefault((r["name"], r["kind"]), {})[r["scale"]] = (cost, r["run"])
-    return done
+    return done, own
 
 
-def search(pool, name: str, duration: float, done: dict) -> None:
-    """Grow the range of c for both kinds of one scenario until the best is bracketed."""
+def fragile_scales(own: dict, key) -> frozenset:
+    """The c that diverged on the scenario's own world."""
+    return frozenset(c for c, v in own.get(key, {}).items() if math.isinf(v[0]))
+
+
+def search(pool, name: str, duration: float, done: dict, own: dict) -> None:
+    """Search both kinds of one scenario.
+
+    Per kind: grow the range of c on the nominal world until the best admissible c is
+    bracketed and margin-checked, then check the kept c on the scenario's own world; a
+    kept c that diverges there is dropped and the next one checked.
+    """
     while True:
-        jobs = [(name, k, c, duration) for k in BASELINES
-                for c in next_scales({c: v[0] for c, v in done.get((name, k), {}).items()})]
+        jobs = []
+        for k in BASELINES:
+            costs = {c: v[0] for c, v in done.get((name, k), {}).items()}
+            fragile = fragile_scales(own, (name, k))
+            scales = next_scales(costs, fragile)
+            jobs += [(name, k, c, duration, "nominal") for c in scales]
+            if not scales:
+                kept = kept_scale(costs, fragile)[0]
+                if kept not in own.get((name, k), {}):
+                    jobs.append((name, k, kept, None, "own"))
         if not jobs:
             return
-        for (n, kind, c, d), cost, numbers in pool.imap_unordered(evaluate, jobs):
-            done.setdefault((n, kind), {})[c] = (cost, numbers)
+        for job, cost, numbers in pool.imap_unordered(evaluate, jobs):
+            n, kind, c, d, world = job
+            (done if world == "nominal" else own).setdefault((n, kind), {})[c] = (cost, numbers)
             with RUNS.open("a") as fh:
                 fh.write(json.dumps({"name": n, "kind": kind, "scale": c, "duration": d,
+                                     "world": world,
                                      "cost": None if math.isinf(cost) else cost,
                                      "run": numbers}) + "\n")
 
@@ -145,29 +221,42 @@ def main(argv=None) -> int:
                         help="write the kept scales into the built-in scenario TOMLs")
     args = parser.parse_args(argv)
     names = args.scenarios or ORDER
-    done = load_runs(args.duration)
+    done, own = load_runs(args.duration)
     with Pool(args.jobs) as pool:
         for name in names:  # one scenario at a time: a stopped search leaves whole ones
-            search(pool, name, args.duration, done)
-    scales = sorted({c for n in names for k in BASELINES for c in done[(n, k)]})
+            search(pool, name, args.duration, done, own)
     tuning: dict = {}
-    print("| scenario | kind | " + " | ".join(f"c = {c:g}" for c in scales)
-          + " | kept c | best inside the range |")
-    print("|---|---|" + "---|" * (len(scales) + 2))
+    print("| scenario | kind | window [s] | cost at c | kept c | best bracketed | "
+          "own world at kept c: max abs e_p [mm], contact lost | max abs τ / limit at kept c |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in names:
         for kind in BASELINES:
             runs = done[(name, kind)]
             costs = {c: v[0] for c, v in runs.items()}
-            kept, inside = kept_scale(costs)
+            fragile = fragile_scales(own, (name, kind))
+            kept, inside = kept_scale(costs, fragile)
+            adm = admissible(costs, fragile)
+            checked = own[(name, kind)]
             tuning.setdefault(name, {})[kind] = {
                 "kept_scale": kept, "best_inside": inside, "duration": args.duration,
+                "margin": MARGIN,
                 "costs": {f"{c:g}": (None if math.isinf(v) else v)
                           for c, v in sorted(costs.items())},
+                "admissible": sorted(f"{c:g}" for c in adm),
+                "own_world_diverged": {f"{c:g}": math.isinf(v[0])
+                                       for c, v in sorted(checked.items())},
+                "own_world_runs": {f"{c:g}": v[1] for c, v in sorted(checked.items())},
                 "runs": {f"{c:g}": runs[c][1] for c in sorted(runs)}}
-            cells = " | ".join("-" if c not in costs else
-                               "diverged" if math.isinf(costs[c]) else f"{costs[c]:.3g}"
-                               for c in scales)
-            print(f"| {name} | {kind} | {cells} | {kept:g} | {'yes' if inside else 'no'} |")
+            cells = ", ".join(
+                f"{c:g}: " + ("diverged" if math.isinf(v) else f"{v:.3g}")
+                + ("" if c in adm or math.isinf(v) else
+                   " (own world diverged)" if c in fragile else " (no margin)")
+                for c, v in sorted(costs.items()))
+            k = checked[kept][1]
+            print(f"| {name} | {kind} | {args.duration:g} | {cells} | **{kept:g}** | "
+                  f"{'yes' if inside else 'no'} | {1e3 * k['max_abs_position_error']:.1f}, "
+                  f"{'yes' if k['contact_lost'] else 'no'} | "
+                  f"{runs[kept][1]['max_torque_ratio']:.2f} |")
     print()
     for name in names:
         print(f"# {name}.toml")
