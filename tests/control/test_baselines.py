@@ -223,13 +223,9 @@ def test_every_kind_runs_every_scenario_short(name, kind):
     assert s["max_abs_position_error"] < 0.05 + s["initial_position_error"]
 
 
-# Tuned on the nominal world (docs/comparison.md), impedance at c = 16 diverges on
-# panda_tilted_plane's uncertain world (1.7 m, 93 % of the samples at a torque limit).
-KNOWN_DIVERGING = {("panda_tilted_plane", "impedance")}
-_FULL = [pytest.param(name, kind, marks=pytest.mark.xfail(
-    strict=True, reason="tuned on the nominal world, diverges on the uncertain one"))
-    if (name, kind) in KNOWN_DIVERGING else (name, kind)
-    for name in IN_CONTACT for kind in KINDS]
+# Every kind on every in-contact scenario with its tuned scale: the tuning keeps a scale
+# only if it does not diverge on the scenario's own world (docs/comparison.md).
+_FULL = [(name, kind) for name in IN_CONTACT for kind in KINDS]
 
 
 @pytest.mark.slow

@@ -73,8 +73,10 @@ def test_scaled_osc_is_a_critically_damped_double_pole_at_c_kp():
 @pytest.mark.parametrize("name", builtin_names())
 def test_each_builtin_scenario_carries_the_scale_its_search_kept(name):
     """The TOML's [controller.osc] / [controller.impedance] scale is the search's kept c
-    (a scenario the search has not covered stays on the rule: no scale), the kept cost is
-    within 10 % of the best and ``best_inside`` says whether the best c is bracketed."""
+    (a scenario the search has not covered stays on the rule: no scale); the kept c keeps
+    the gain margin (its cost and that of 2 c are finite on the nominal world), did not
+    diverge on the scenario's own world, its cost is within 10 % of the best such c, and
+    ``best_inside`` says whether that best c is bracketed."""
     tuning = json.loads(TUNING.read_text()).get(name)
     ctrl = Scenario.load(name).data["controller"]
     for kind, table in TABLE.items():
@@ -82,8 +84,15 @@ def test_each_builtin_scenario_carries_the_scale_its_search_kept(name):
             assert "scale" not in ctrl.get(table, {}), (name, kind)
             continue
         entry = tuning[kind]
-        assert ctrl[table]["scale"] == entry["kept_scale"], (name, kind)
+        kept = entry["kept_scale"]
+        assert ctrl[table]["scale"] == kept, (name, kind)
         costs = {float(c): (np.inf if v is None else v) for c, v in entry["costs"].items()}
-        assert np.isfinite(costs[entry["kept_scale"]])
-        assert costs[entry["kept_scale"]] <= 1.1 * min(costs.values())
-        assert entry["best_inside"] == (min(costs) < min(costs, key=costs.get) < max(costs))
+        fragile = {float(c) for c, bad in entry["own_world_diverged"].items() if bad}
+        ok = {c: v for c, v in costs.items() if np.isfinite(v) and c not in fragile
+              and np.isfinite(costs.get(2.0 * c, np.inf))}
+        assert kept in ok, (name, kind)
+        assert entry["own_world_diverged"][f"{kept:g}"] is False
+        own = entry["own_world_runs"][f"{kept:g}"]
+        assert own["max_abs_position_error"] < 0.2 + own["initial_position_error"]
+        assert ok[kept] <= 1.1 * min(ok.values())
+        assert entry["best_inside"] == (min(costs) < min(ok, key=ok.get) < max(costs))

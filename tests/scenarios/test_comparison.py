@@ -52,12 +52,8 @@ def test_every_kind_runs_on_every_engine_short(name, kind, engine):
     assert_no_divergence(s, res, 0.01)   # (impedance may lose contact: not a divergence)
 
 
-_FULL = [pytest.param(name, kind, engine, marks=pytest.mark.xfail(
-    strict=True, reason="impedance tuned on the nominal world (c = 16) diverges on the "
-    "uncertain panda_tilted_plane (docs/comparison.md)"))
-    if (name, kind) == ("panda_tilted_plane", "impedance") else (name, kind, engine)
-    for name in builtin_names() if not name.endswith("_approach")
-    for kind in KINDS for engine in ENGINES]
+_FULL = [(name, kind, engine) for name in builtin_names() if not name.endswith("_approach")
+         for kind in KINDS for engine in ENGINES]
 
 
 @pytest.mark.slow

@@ -11,7 +11,8 @@ scenario's own, uncertain world for its full duration, on the rigid plant and on
 (``plant.mujoco.friction = "explicit"``; the four tuned kinds), writes ``comparison.json``
 next to this file and prints the Markdown tables of docs/comparison.md and, for the arm
 scenarios, the rows of docs/arms.md's first table. Each run is appended to
-``comparison_runs.jsonl`` (a rerun resumes; ``--rows`` runs a part of the table).
+``comparison_runs.jsonl`` with the tuned scale it ran with (a rerun resumes and reruns a
+tuned row whose TOML scale has changed; ``--rows`` runs a part of the table).
 """
 
 from __future__ import annotations
@@ -24,19 +25,27 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import BASELINES, HERE, KEYS, KINDS, rule_overrides, run
+from common import BASELINES, GAIN_TABLE, HERE, KEYS, KINDS, rule_overrides, run
 
 sys.path.insert(0, str(HERE.parent / "arms"))
 from make_arms import SCENARIOS as ARMS
 from make_arms import natural_errors
 
 from vsc_force.exceptions import VscForceError
-from vsc_force.scenarios.schema import builtin_names
+from vsc_force.scenarios.schema import Scenario, builtin_names
 
 ROWS = {**{k: (k, ()) for k in KINDS},
         **{f"{k} c=1": (k, tuple(rule_overrides(k))) for k in BASELINES}}
 ENGINE_ROWS = {"rigid": tuple(ROWS), "mujoco": KINDS}
 RUNS = HERE / "comparison_runs.jsonl"
+
+
+def tuned_scale(name: str, row: str) -> float | None:
+    """The scale c a tuned baseline row runs with (its scenario's TOML); None otherwise."""
+    kind, overrides = ROWS[row]
+    if kind not in GAIN_TABLE or overrides:
+        return None
+    return Scenario.load(name).data["controller"].get(GAIN_TABLE[kind], {}).get("scale", 1.0)
 
 
 def evaluate(job):
@@ -85,19 +94,23 @@ def main(argv=None) -> int:
     parser.add_argument("--scenarios", nargs="*", default=None)
     parser.add_argument("--rows", nargs="*", default=list(ROWS))
     args = parser.parse_args(argv)
-    names = args.scenarios or builtin_names()
+    # The [approach] scenarios start in free space: only vsc and nominal have a law there.
+    names = args.scenarios or [n for n in builtin_names() if not n.endswith("_approach")]
     done = {}
     if RUNS.is_file():
         for line in RUNS.read_text().splitlines():
             r = json.loads(line)
-            done[tuple(r["job"])] = r["summary"]
+            job = tuple(r["job"])
+            if r.get("scale") == tuned_scale(job[0], job[1]):   # else the TOML's c changed
+                done[job] = r["summary"]
     jobs = [(n, r, e, args.duration) for e in args.engines for n in names
             for r in ENGINE_ROWS[e] if r in args.rows and (n, r, e, args.duration) not in done]
     with Pool(args.jobs) as pool:
         for job, s in pool.imap_unordered(evaluate, jobs):
             done[job] = s
             with RUNS.open("a") as fh:
-                fh.write(json.dumps({"job": list(job), "summary": s}) + "\n")
+                fh.write(json.dumps({"job": list(job), "scale": tuned_scale(job[0], job[1]),
+                                     "summary": s}) + "\n")
     table: dict = {}
     for engine in args.engines:
         print(f"\n**{engine}**\n\n{HEAD}")

@@ -250,7 +250,9 @@ def main(argv=None) -> int:
             cells = ", ".join(
                 f"{c:g}: " + ("diverged" if math.isinf(v) else f"{v:.3g}")
                 + ("" if c in adm or math.isinf(v) else
-                   " (own world diverged)" if c in fragile else " (no margin)")
+                   " (own world diverged)" if c in fragile else
+                   f" ({MARGIN * c:g} not run)" if MARGIN * c not in costs else
+                   " (no margin)")
                 for c, v in sorted(costs.items()))
             k = checked[kept][1]
             print(f"| {name} | {kind} | {args.duration:g} | {cells} | **{kept:g}** | "
