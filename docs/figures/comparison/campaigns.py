@@ -3,14 +3,19 @@
 Usage (from the repository root)::
 
     PYTHONPATH=. python docs/figures/comparison/campaigns.py [--samples 32] [--workers 2]
-        [--scenarios ums2_paper panda_tilted_plane] [--duration SECONDS]
+        [--scenarios ums2_paper panda_tilted_plane] [--kinds vsc ...] [--duration SECONDS]
+        [--folder TEMPLATE] [--table-only]
 
 For each scenario and each kind (``vsc``, ``nominal``, ``osc_force``, ``impedance``, the
 baselines with their scenario's tuned scale c) one ``vf.sweep`` with ``seed = 0``: the same
 Sobol worlds of the scenario's ``[uncertainty]`` box for every kind, judged by the
-scenario's ``[acceptance]`` (max |e_p|, rms e_f / mean f_d, contact kept). Campaign folders
-go to ``campaigns/comparison/NAME-KIND``; writes ``campaigns.json`` next to this file and
-prints the Markdown table.
+scenario's ``[acceptance]`` (max |e_p|, rms e_f / mean f_d, contact kept). The campaign
+folder of a scenario and kind is ``--folder`` (default ``campaigns/comparison/{name}-{kind}``;
+``{short}`` is the name's first word, e.g. ``/work/camp/{short}_{kind}``). With
+``--table-only`` nothing is run: the table is read from the folders' first ``--samples``
+worlds (sample indices 0..N-1, the same worlds in every folder of a seed, also when a
+folder holds a larger campaign, e.g. one made by ``vsc-force sweep``). Writes
+``campaigns.json`` next to this file and prints the Markdown table.
 """
 
 from __future__ import annotations
@@ -26,37 +31,69 @@ from common import HERE, KINDS
 
 from vsc_force.campaigns.campaign import sweep
 from vsc_force.campaigns.executors import make_executor
+from vsc_force.campaigns.summary import Acceptance, clopper_pearson, passes
+from vsc_force.scenarios.schema import Scenario
 
 DEFAULT = ("ums2_paper", "panda_tilted_plane")
 
 
+def first_worlds(folder: Path, samples: int) -> list[dict]:
+    """The finished sample runs of a campaign folder with index < samples."""
+    rows = [json.loads(p.read_text()) for p in sorted((folder / "parts").glob("sample-*.json"))]
+    return sorted((r for r in rows if r["index"] < samples), key=lambda r: r["index"])
+
+
+def verdict(rows: list[dict], acceptance: Acceptance) -> dict:
+    """Pass rate, its 95 % Clopper-Pearson interval and the worst errors of some runs."""
+    n, k = len(rows), sum(passes(r, acceptance) for r in rows)
+    ok = [r for r in rows if r["status"] == "ok"]
+    ep = [r["max_position_error"] for r in ok if r.get("max_position_error") is not None]
+    ef = [r["rms_force_error_ratio"] for r in ok if r.get("rms_force_error_ratio") is not None]
+    return {"runs": n, "passed": k, "pass_rate": k / n if n else None,
+            "pass_rate_interval_95": list(clopper_pearson(k, n)),
+            "statuses": {s: sum(r["status"] == s for r in rows)
+                         for s in ("ok", "diverged", "timeout", "error")},
+            "contact_lost": sum(bool(r.get("contact_lost")) for r in rows),
+            "max_position_error_max": max(ep, default=None),
+            "rms_force_error_ratio_max": max(ef, default=None),
+            "indices": [rows[0]["index"], rows[-1]["index"]] if rows else None}
+
+
 def main(argv=None) -> int:
-    """Run the campaigns, write campaigns.json, print the table."""
+    """Run (or read) the campaigns, write campaigns.json, print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=32)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--scenarios", nargs="*", default=list(DEFAULT))
     parser.add_argument("--duration", type=float, default=None)
-    parser.add_argument("--out", default="campaigns/comparison")
+    parser.add_argument("--folder", default="campaigns/comparison/{name}-{kind}")
     parser.add_argument("--kinds", nargs="*", default=list(KINDS))
+    parser.add_argument("--table-only", action="store_true",
+                        help="run nothing: read the folders' first --samples worlds")
     args = parser.parse_args(argv)
     extra = [] if args.duration is None else [f"duration={args.duration}"]
     table: dict = {}
-    executor = make_executor(args.workers, None)
+    executor = None if args.table_only else make_executor(args.workers, None)
     try:
         for name in args.scenarios:
+            acceptance = Acceptance.of(Scenario.load(name).data)
             for kind in args.kinds:
-                c = sweep(name, args.samples, seed=0, overrides=[f"controller.kind={kind}",
-                                                                 *extra],
-                          out=Path(args.out) / f"{name}-{kind}", figures=False,
-                          resume=True, executor=executor)
-                s = c.summary
+                folder = Path(args.folder.format(name=name, short=name.split("_")[0],
+                                                 kind=kind))
+                if executor is not None:
+                    sweep(name, args.samples, seed=0,
+                          overrides=[f"controller.kind={kind}", *extra], out=folder,
+                          figures=False, resume=True, executor=executor)
+                manifest = json.loads((folder / "campaign.json").read_text())
+                if manifest["seed"] != 0 or manifest["scenario"] != name:
+                    raise SystemExit(f"{folder}: not a seed-0 campaign of {name}")
                 table.setdefault(name, {})[kind] = {
-                    k: s[k] for k in ("runs", "passed", "pass_rate", "pass_rate_interval_95",
-                                      "statuses", "contact_lost", "max_position_error_max",
-                                      "rms_force_error_ratio_max", "acceptance")}
+                    **verdict(first_worlds(folder, args.samples), acceptance),
+                    "folder": str(folder), "overrides": manifest["overrides"],
+                    "acceptance": vars(acceptance)}
     finally:
-        executor.close()
+        if executor is not None:
+            executor.close()
     print("| scenario | controller | worlds | pass rate | 95 % interval | contact lost | "
           "worst max abs e_p [mm] | worst rms e_f / mean f_d |")
     print("|---|---|---|---|---|---|---|---|")
@@ -65,15 +102,13 @@ def main(argv=None) -> int:
             lo, hi = s["pass_rate_interval_95"]
             ep = s["max_position_error_max"]
             ef = s["rms_force_error_ratio_max"]
-            print(f"| {name} | {kind} | {s['runs']} | {100 * s['pass_rate']:.0f} % | "
-                  f"{100 * lo:.0f}-{100 * hi:.0f} % | {s['contact_lost']} | "
+            rate = "-" if s["pass_rate"] is None else f"{100 * s['pass_rate']:.1f} %"
+            print(f"| {name} | {kind} | {s['runs']} | {rate} | "
+                  f"{100 * lo:.1f}-{100 * hi:.1f} % | {s['contact_lost']} | "
                   f"{'-' if ep is None else f'{1e3 * ep:.2f}'} | "
                   f"{'-' if ef is None else f'{100 * ef:.1f} %'} |")
     path = HERE / "campaigns.json"
-    merged = json.loads(path.read_text()) if path.is_file() else {}
-    for name, kinds in table.items():
-        merged.setdefault(name, {}).update(kinds)
-    path.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
+    path.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
     return 0
 
 
