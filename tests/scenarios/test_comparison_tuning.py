@@ -60,3 +60,16 @@ def test_the_range_grows_down_while_the_low_edge_is_best():
 def test_no_admissible_scale_is_an_error():
     with pytest.raises(ValueError, match="gain margin"):
         tb.kept_scale({1.0: 0.5, 2.0: INF})
+
+
+def test_a_margin_held_by_the_torque_limits_is_no_margin():
+    """ums2_paper's osc_force: 64 finished with 65 % of its samples at a torque limit
+    (ω T_s = 1.6 > 1: the linear loop is unstable, saturation bounds it)."""
+    costs = {1.0: 5.8e-3, 8.0: 7.2e-4, 16.0: 3.6e-4, 32.0: 1.8e-4, 64.0: 1.6e-2}
+    assert tb.kept_scale(costs) == (32.0, True)
+    held = frozenset({64.0})
+    assert tb.next_scales(costs, held=held) == []
+    assert tb.kept_scale(costs, held=held) == (16.0, True)
+    runs = {c: (v, {"torque_saturated_fraction": 0.65 if c == 64.0 else 0.0})
+            for c, v in costs.items()}
+    assert tb.held_scales(runs) == held

@@ -15,8 +15,9 @@ f_d); a diverged run or a lost contact costs infinity. c starts on :data:`FIRST`
 range grows by factors of 2 (down to :data:`LOWEST`, up to :data:`HIGHEST`) while the
 best c is on its edge, so that the best c is bracketed: the cost rises (or the loop
 diverges, the sampling limit) on both sides of it, or the table says it is not. A c is
-**admissible** only with a gain margin: MARGIN c (twice the bandwidth, 6 dB) must also run
-on the nominal world without diverging or losing contact (the search runs it). Among the
+**admissible** only with a gain margin: c and MARGIN c (twice the bandwidth, 6 dB) must
+run on the nominal world without diverging, losing contact or riding on the torque
+limits (more than HELD of the samples at a limit; the search runs MARGIN c). Among the
 admissible costs within 10 % of the best admissible one the c nearest the rule c = 1 is
 kept (leaving the VSC's bandwidth must buy more than 10 %); the kept c is then run on the
 scenario's own, uncertain world for its full duration, and if it diverges there (beyond
@@ -54,6 +55,9 @@ MARGIN = 2.0
 """Gain margin: a kept c must leave MARGIN c stable on the nominal world (6 dB)."""
 DIVERGED = 0.2
 """[m] beyond the initial error: the own-world run diverged (the tests' bound)."""
+HELD = 0.5
+"""A nominal run with a torque at its limit on more than this fraction of its samples is
+held by saturation (a limit cycle): it does not count as stable for the margin."""
 RUNS = HERE / "tuning_runs.jsonl"
 ORDER = ("ums2_paper", "ums2_paper_reaching", "ums2_realistic", "panda_tilted_plane",
          "ur5_sphere", "kinova_plane", "panda_groove", "ur5_ellipsoid", "panda_realistic")
@@ -94,24 +98,31 @@ def _initial_error(experiment, result) -> dict:
     return {"initial_position_error": float(np.max(np.abs(result.e_p[0])))}
 
 
-def admissible(costs: dict[float, float], fragile=frozenset()) -> dict[float, float]:
+def stable(costs: dict[float, float], c: float, held=frozenset()) -> bool:
+    """Whether c ran on the nominal world: finite cost, not ``held`` by the torque limits."""
+    return math.isfinite(costs.get(c, math.inf)) and c not in held
+
+
+def admissible(costs: dict[float, float], fragile=frozenset(),
+               held=frozenset()) -> dict[float, float]:
     """The admissible costs.
 
-    Those of the c that keep the gain margin (c and MARGIN c finite on the nominal world)
-    and are not ``fragile`` (diverged on the scenario's own world).
+    Those of the c that keep the gain margin (c and MARGIN c stable on the nominal world,
+    :func:`stable`) and are not ``fragile`` (diverged on the scenario's own world).
     """
     return {c: v for c, v in costs.items() if c not in fragile
-            and math.isfinite(v) and math.isfinite(costs.get(MARGIN * c, math.inf))}
+            and stable(costs, c, held) and stable(costs, MARGIN * c, held)}
 
 
-def kept_scale(costs: dict[float, float], fragile=frozenset()) -> tuple[float, bool]:
+def kept_scale(costs: dict[float, float], fragile=frozenset(),
+               held=frozenset()) -> tuple[float, bool]:
     """(the kept c, whether the best admissible c is inside the range).
 
     Kept: among the admissible c whose cost is within KEEP_WITHIN of the best admissible
     one, the one nearest the rule c = 1 (in log c): leaving the VSC's bandwidth must buy
     more than 10 %. Raises ``ValueError`` when no c is admissible.
     """
-    adm = admissible(costs, fragile)
+    adm = admissible(costs, fragile, held)
     if not adm:
         raise ValueError("no scale keeps the gain margin")
     best_c = min(adm, key=adm.get)
@@ -120,7 +131,8 @@ def kept_scale(costs: dict[float, float], fragile=frozenset()) -> tuple[float, b
     return kept, min(costs) < best_c < max(costs)
 
 
-def next_scales(costs: dict[float, float], fragile=frozenset()) -> list[float]:
+def next_scales(costs: dict[float, float], fragile=frozenset(),
+                held=frozenset()) -> list[float]:
     """The scales to run on the nominal world next.
 
     MARGIN c for each candidate c within KEEP_WITHIN of the best candidate and not yet
@@ -130,9 +142,10 @@ def next_scales(costs: dict[float, float], fragile=frozenset()) -> list[float]:
     if not costs:
         return list(FIRST)
     lower = [c for c in (min(costs) / 2,) if c >= LOWEST]
-    # Candidates: finite, not fragile, MARGIN c within the range and not run yet or finite.
-    open_ = {c: v for c, v in costs.items() if c not in fragile and math.isfinite(v)
-             and MARGIN * c <= HIGHEST and math.isfinite(costs.get(MARGIN * c, 0.0))}
+    # Candidates: stable, not fragile, MARGIN c within the range and not run yet or stable.
+    open_ = {c: v for c, v in costs.items() if c not in fragile and stable(costs, c, held)
+             and MARGIN * c <= HIGHEST
+             and (MARGIN * c not in costs or stable(costs, MARGIN * c, held))}
     if not open_:
         return lower
     best = min(open_.values())
@@ -140,7 +153,7 @@ def next_scales(costs: dict[float, float], fragile=frozenset()) -> list[float]:
                       if v <= best * KEEP_WITHIN and MARGIN * c not in costs})
     if missing:
         return missing
-    adm = admissible(costs, fragile)
+    adm = admissible(costs, fragile, held)
     return lower if min(adm, key=adm.get) == min(costs) else []
 
 
@@ -168,6 +181,16 @@ def fragile_scales(own: dict, key) -> frozenset:
     return frozenset(c for c, v in own.get(key, {}).items() if math.isinf(v[0]))
 
 
+def held_scales(runs: dict) -> frozenset:
+    """The c held by the torque limits on the nominal world.
+
+    A run with a torque at its limit on more than HELD of its samples: a loop held by
+    saturation (a limit cycle), not a stable one.
+    """
+    return frozenset(c for c, v in runs.items()
+                     if v[1].get("torque_saturated_fraction", 0.0) > HELD)
+
+
 def search(pool, name: str, duration: float, done: dict, own: dict) -> None:
     """Search both kinds of one scenario.
 
@@ -178,12 +201,13 @@ def search(pool, name: str, duration: float, done: dict, own: dict) -> None:
     while True:
         jobs = []
         for k in BASELINES:
-            costs = {c: v[0] for c, v in done.get((name, k), {}).items()}
-            fragile = fragile_scales(own, (name, k))
-            scales = next_scales(costs, fragile)
+            runs = done.get((name, k), {})
+            costs = {c: v[0] for c, v in runs.items()}
+            fragile, held = fragile_scales(own, (name, k)), held_scales(runs)
+            scales = next_scales(costs, fragile, held)
             jobs += [(name, k, c, duration, "nominal") for c in scales]
             if not scales:
-                kept = kept_scale(costs, fragile)[0]
+                kept = kept_scale(costs, fragile, held)[0]
                 if kept not in own.get((name, k), {}):
                     jobs.append((name, k, kept, None, "own"))
         if not jobs:
@@ -233,13 +257,13 @@ def main(argv=None) -> int:
         for kind in BASELINES:
             runs = done[(name, kind)]
             costs = {c: v[0] for c, v in runs.items()}
-            fragile = fragile_scales(own, (name, kind))
-            kept, inside = kept_scale(costs, fragile)
-            adm = admissible(costs, fragile)
+            fragile, held = fragile_scales(own, (name, kind)), held_scales(runs)
+            kept, inside = kept_scale(costs, fragile, held)
+            adm = admissible(costs, fragile, held)
             checked = own[(name, kind)]
             tuning.setdefault(name, {})[kind] = {
                 "kept_scale": kept, "best_inside": inside, "duration": args.duration,
-                "margin": MARGIN,
+                "margin": MARGIN, "held": sorted(f"{c:g}" for c in held),
                 "costs": {f"{c:g}": (None if math.isinf(v) else v)
                           for c, v in sorted(costs.items())},
                 "admissible": sorted(f"{c:g}" for c in adm),
@@ -251,6 +275,7 @@ def main(argv=None) -> int:
                 f"{c:g}: " + ("diverged" if math.isinf(v) else f"{v:.3g}")
                 + ("" if c in adm or math.isinf(v) else
                    " (own world diverged)" if c in fragile else
+                   " (held by the torque limits)" if c in held else
                    f" ({MARGIN * c:g} not run)" if MARGIN * c not in costs else
                    " (no margin)")
                 for c, v in sorted(costs.items()))
