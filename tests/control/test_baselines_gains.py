@@ -74,7 +74,8 @@ def test_scaled_osc_is_a_critically_damped_double_pole_at_c_kp():
 def test_each_builtin_scenario_carries_the_scale_its_search_kept(name):
     """The TOML's [controller.osc] / [controller.impedance] scale is the search's kept c
     (a scenario the search has not covered stays on the rule: no scale); the kept c keeps
-    the gain margin (its cost and that of 2 c are finite on the nominal world), did not
+    the gain margin (c and 2 c finite on the nominal world, neither held by the torque
+    limits), did not
     diverge on the scenario's own world, its cost is within 10 % of the best such c, and
     ``best_inside`` says whether that best c is bracketed."""
     tuning = json.loads(TUNING.read_text()).get(name)
@@ -88,8 +89,12 @@ def test_each_builtin_scenario_carries_the_scale_its_search_kept(name):
         assert ctrl[table]["scale"] == kept, (name, kind)
         costs = {float(c): (np.inf if v is None else v) for c, v in entry["costs"].items()}
         fragile = {float(c) for c, bad in entry["own_world_diverged"].items() if bad}
-        ok = {c: v for c, v in costs.items() if np.isfinite(v) and c not in fragile
-              and np.isfinite(costs.get(2.0 * c, np.inf))}
+        held = {float(c) for c in entry["held"]}   # > 50 % of the samples at a torque limit
+        assert held == {c for c, r in entry["runs"].items()
+                        if r.get("torque_saturated_fraction", 0.0) > 0.5 for c in [float(c)]}
+        stable = {c for c, v in costs.items() if np.isfinite(v) and c not in held}
+        ok = {c: v for c, v in costs.items() if c not in fragile and c in stable
+              and 2.0 * c in stable}
         assert kept in ok, (name, kind)
         assert entry["own_world_diverged"][f"{kept:g}"] is False
         own = entry["own_world_runs"][f"{kept:g}"]

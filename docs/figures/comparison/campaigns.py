@@ -108,7 +108,10 @@ def main(argv=None) -> int:
                   f"{'-' if ep is None else f'{1e3 * ep:.2f}'} | "
                   f"{'-' if ef is None else f'{100 * ef:.1f} %'} |")
     path = HERE / "campaigns.json"
-    path.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    merged = json.loads(path.read_text()) if path.is_file() else {}
+    merged = {n: k for n, k in merged.items() if "folder" in next(iter(k.values()), {})}
+    merged.update(table)   # a scenario's entry is replaced whole; the others are kept
+    path.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
     return 0
 
 
