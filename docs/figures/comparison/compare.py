@@ -93,6 +93,8 @@ def main(argv=None) -> int:
     parser.add_argument("--engines", nargs="*", default=list(ENGINE_ROWS))
     parser.add_argument("--scenarios", nargs="*", default=None)
     parser.add_argument("--rows", nargs="*", default=list(ROWS))
+    parser.add_argument("--table-only", action="store_true",
+                        help="run nothing: print the finished runs")
     args = parser.parse_args(argv)
     # The [approach] scenarios start in free space: only vsc and nominal have a law there.
     names = args.scenarios or [n for n in builtin_names() if not n.endswith("_approach")]
@@ -105,6 +107,8 @@ def main(argv=None) -> int:
                 done[job] = r["summary"]
     jobs = [(n, r, e, args.duration) for e in args.engines for n in names
             for r in ENGINE_ROWS[e] if r in args.rows and (n, r, e, args.duration) not in done]
+    if args.table_only:
+        jobs = []
     with Pool(args.jobs) as pool:
         for job, s in pool.imap_unordered(evaluate, jobs):
             done[job] = s
