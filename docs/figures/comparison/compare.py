@@ -130,7 +130,11 @@ def main(argv=None) -> int:
             s = table.get("rigid", {}).get(name, {}).get(row)
             if s is not None and "error" not in s:
                 print(arms_row(name, row, s))
-    (HERE / "comparison.json").write_text(json.dumps(table, indent=2) + "\n")
+    path = HERE / "comparison.json"  # merged: an engine or scenario not run now is kept
+    merged = json.loads(path.read_text()) if path.is_file() else {}
+    for engine, rows in table.items():
+        merged.setdefault(engine, {}).update(rows)
+    path.write_text(json.dumps(merged, indent=2) + "\n")
     return 0
 
 
