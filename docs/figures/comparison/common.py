@@ -19,7 +19,11 @@ HERE = Path(__file__).resolve().parent
 KINDS = ("vsc", "nominal", "osc_force", "impedance")
 BASELINES = ("osc_force", "impedance")
 GAIN_TABLE = {"osc_force": "osc", "impedance": "impedance"}
-ENGINES = {"rigid": (), "mujoco": ("plant.engine=mujoco", "plant.mujoco.friction=explicit")}
+# On MuJoCo the contact is MuJoCo's own stiff one: a compliant [plant.contact] (the rigid
+# engine's spring-damper wall, the realistic scenarios) is replaced by kind = "rigid", as
+# the MuJoCo benchmarks do (a no-op for every other scenario).
+ENGINES = {"rigid": (), "mujoco": ("plant.engine=mujoco", "plant.mujoco.friction=explicit",
+                                   'plant.contact={kind="rigid"}')}
 KEYS = ("max_abs_position_error", "rms_position_error", "rms_force_error",
         "max_abs_force_error", "mean_desired_force", "contact_lost",
         "torque_saturated_fraction", "max_torque_ratio")
