@@ -45,15 +45,30 @@ def fails(capsys, *argv) -> str:
     return err
 
 
+class _Runs(dict):
+    """``vsc-force run NAME`` (full duration) on first use: (summary.json, its folder)."""
+
+    def __init__(self, factory):
+        super().__init__()
+        self.factory = factory
+
+    def __missing__(self, name):
+        folder = self.factory.mktemp(name)
+        assert main(["run", name, "--quiet", "--out", str(folder)]) == 0
+        self[name] = (json.loads((folder / "summary.json").read_text()), folder)
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def summaries(tmp_path_factory):
-    """``vsc-force run NAME`` for every arm scenario (full duration), its summary.json."""
-    out = {}
-    for name in ARMS:
-        folder = tmp_path_factory.mktemp(name)
-        assert main(["run", name, "--quiet", "--out", str(folder)]) == 0
-        out[name] = (json.loads((folder / "summary.json").read_text()), folder)
-    return out
+    """The arm scenarios' full runs, each made once when a test first asks for it."""
+    return _Runs(tmp_path_factory)
+
+
+# CI runs the Panda's and the Kinova's full runs; the UR5's and the groove's (12-23 s
+# each) run under -m slow.
+_CI_ARMS = [n if n in ("panda_tilted_plane", "kinova_plane") else
+            pytest.param(n, marks=pytest.mark.slow) for n in ARMS]
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +81,7 @@ def test_arm_scenarios_are_built_in():
     assert set(ARMS) <= set(builtin_names())
 
 
-@pytest.mark.parametrize("name", ARMS)
+@pytest.mark.parametrize("name", _CI_ARMS)
 def test_arm_scenario_meets_acceptance(summaries, name):
     s, _ = summaries[name]
     assert s["sample_time"] == pytest.approx(0.00125)
@@ -84,7 +99,7 @@ def test_arm_scenario_meets_acceptance(summaries, name):
     assert s["gamma_ok"] is True
 
 
-@pytest.mark.parametrize("name", ARMS)
+@pytest.mark.parametrize("name", _CI_ARMS)
 def test_arm_result_arrays(summaries, name):
     _, folder = summaries[name]
     with np.load(folder / "result.npz") as npz:
@@ -358,6 +373,7 @@ def test_rpy_reference_avoids_wrapping(panda):
     assert np.allclose(coords.value(q)[3:6], 0.0, atol=1e-12)
 
 
+@pytest.mark.slow  # about 24 s (the UR5's bounds); the hardening tests load a URDF path too
 def test_robot_from_a_urdf_path(capsys):
     from pathlib import Path
 
