@@ -66,36 +66,42 @@ class CompiledBackend(PlantBackend):
             self._synced = contacts.idx
 
     # ------------------------------------------------------------------ dynamics
-    def dynamics(self, t, q, v, tau, mask, resolve) -> ContactDynamics:
-        """See :meth:`PlantBackend.dynamics`."""
+    def _evaluate(self, t, q, v, tau, mask, resolve) -> int:
+        """Pinocchio's ``aba`` and M⁻¹ at (q, v, τ), then the kernel; its status code."""
         K, w, p = self.kernel, self.world, self.world.parameters
         pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), WORLD)
         pin.computeMinverse(w.model, w.data)
-        args = (bool(resolve), p.friction, p.sliding_regularization)
-        mask = np.ascontiguousarray(mask, dtype=bool)
-        code = plant_kernel.evaluate(K.ptrs, np.ascontiguousarray(v), mask, *args)
+        return plant_kernel.evaluate(K.ptrs, v, mask, bool(resolve), p.friction,
+                                     p.sliding_regularization)
+
+    def _check(self, code: int, t, q, v, mask) -> None:
+        """Raise what a failure code of :meth:`_evaluate` or a near loss of rank means."""
+        K = self.kernel
         if code in (plant_kernel.AT_CENTRE, plant_kernel.ON_AXIS):
             raise InvalidSurface(plant_kernel.FAILURES[code])
         if not K.rank_is_clear():  # near a loss of rank: the SVD test decides
             check_rank(q, K.D, K.J, K.w, [int(i) for i in np.flatnonzero(mask)])
         if code == plant_kernel.SINGULAR:
             raise np.linalg.LinAlgError(plant_kernel.FAILURES[code])
-        out = {name: x.copy() for name, x in K.outputs.items()}
         if code == plant_kernel.NON_FINITE:
             name = plant_kernel.OUTPUT_NAMES[K.info()[0]]
-            raise not_finite(t, name, out[name], q, v)
+            raise not_finite(t, name, K.outputs[name].copy(), q, v)
+
+    def dynamics(self, t, q, v, tau, mask, resolve) -> ContactDynamics:
+        """See :meth:`PlantBackend.dynamics`."""
+        K = self.kernel
+        mask = np.ascontiguousarray(mask, dtype=bool)
+        code = self._evaluate(t, q, np.ascontiguousarray(v), tau, mask, resolve)
+        self._check(code, t, q, v, mask)
+        out = {name: x.copy() for name, x in K.outputs.items()}
         return ContactDynamics(f=None, phi=K.phi.copy(), active=K.enforced.astype(bool), **out)
 
     def sample(self, t, q, v, tau, mask, resolve) -> SampleForces:
         """See :meth:`PlantBackend.sample`: the kernel's buffers, no copies."""
-        K, w, p = self.kernel, self.world, self.world.parameters
-        pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), WORLD)
-        pin.computeMinverse(w.model, w.data)
-        code = plant_kernel.evaluate(K.ptrs, v, mask, bool(resolve), p.friction,
-                                     p.sliding_regularization)
-        if code or not K.rank_is_clear():  # rare: the checked path raises what it should
-            d = self.dynamics(t, q, v, tau, mask, resolve)
-            return SampleForces(d.F, d.phi, d.lam, d.active)
+        K = self.kernel
+        code = self._evaluate(t, q, v, tau, mask, resolve)
+        if code or not K.rank_is_clear():  # rare: raise what dynamics() would
+            self._check(code, t, q, v, mask)
         out = K.outputs
         return SampleForces(out["F"], K.phi, out["lam"], K.enforced)
 
