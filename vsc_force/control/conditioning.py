@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import ScenarioError
+from ..exceptions import InvalidInput, ScenarioError
+from ..kernels import conditioning_kernels as ck
+from ..kernels.jit import jit_available
 from ..validation import check_table, integer, real, vector
 from .damping import OFF as NO_DAMPING
 from .damping import DampingSpec, ForceLoopDamping, damping_from_spec
@@ -126,6 +128,19 @@ def force_input_from_spec(spec: Mapping | None, m: int, f_d_min: np.ndarray,
         damping=damping_from_spec(spec.get("damping"), f"{key}.damping"))
 
 
+def ck_ready() -> bool:
+    """Whether the stage's kernels are compiled (compiles them once when numba may be used)."""
+    if ck.kernel.compiled:
+        return True
+    if not jit_available()[0]:
+        return False
+    try:
+        ck.ensure_compiled()
+    except Exception:  # numba could not compile: the Python kernels remain
+        return False
+    return True
+
+
 class ConditionedController:
     """A controller behind the input stage and the torque limits (same ``step`` signature).
 
@@ -145,10 +160,27 @@ class ConditionedController:
     def __init__(self, controller, spec: ForceInputSpec, torque_limits: np.ndarray | None,
                  sample_time: float):
         self.controller, self.spec, self.torque_limits = controller, spec, torque_limits
-        self._a = (math.exp(-2.0 * math.pi * spec.filter_hz * sample_time)
-                   if spec.filter_hz > 0.0 else 0.0)
+        a = (math.exp(-2.0 * math.pi * spec.filter_hz * sample_time)
+             if spec.filter_hz > 0.0 else 0.0)
         self.damping = (ForceLoopDamping(spec.damping, sample_time) if spec.damping.on
                         else None)
+        m = getattr(controller, "m", None) or next(
+            (x.size for x in (*(spec.range or ()), spec.integral_limit) if x is not None), 1)
+        nv = getattr(controller, "nv", None) or (0 if torque_limits is None
+                                                 else len(torque_limits))
+        # The stage's state and counts live in one work vector (kernels/conditioning_kernels).
+        self._w = ck.new_work(m, nv, spec.hold_samples, a, spec.range, spec.integral_limit,
+                              spec.conditional_integration, torque_limits)
+        at = ck.offsets(m, nv)
+        self._fc = self._w[at["fc"]:at["fc"] + m]
+        self._before = self._w[at["before"]:at["before"] + m]
+        self._guarded = spec.integral_limit is not None or spec.conditional_integration
+        # One compiled call before and one after the compiled controller's step: the stage
+        # of the loop's every sample (docs/performance.md). Else the same kernels in Python.
+        fast = getattr(controller, "_fast", None)
+        self._fused = None
+        if fast is not None and self.damping is None and ck_ready():
+            self._fused = fast.integral  # ∫e_f, the compiled step's buffer (a view)
         self.reset()
 
     def __getattr__(self, name):
@@ -160,68 +192,62 @@ class ConditionedController:
         self.controller.reset()
         if self.damping is not None:
             self.damping.reset()
-        self._y: np.ndarray | None = None
-        self._inside: np.ndarray | None = None   # the last reading inside the range
-        self._run: np.ndarray | None = None      # consecutive samples outside it
-        self.clamped = self.held = self.saturated = self.samples = 0
-        self.last_reading: np.ndarray | None = None
+        ck.reset_work(self._w)
+        self._seen = False
+
+    clamped = property(lambda self: int(self._w[ck.C_CLAMPED]),
+                       doc="Samples with a reading outside the range (held or clamped).")
+    held = property(lambda self: int(self._w[ck.C_HELD]),
+                    doc="Samples with a component held at its last reading in the range.")
+    saturated = property(lambda self: int(self._w[ck.C_SAT]),
+                         doc="Samples whose torque was clipped to the limits.")
+    samples = property(lambda self: int(self._w[ck.C_SAMPLES]), doc="Samples run.")
+
+    @property
+    def last_reading(self) -> np.ndarray | None:
+        """The last conditioned reading (a copy), or None before the first."""
+        return self._fc.copy() if self._seen else None
+
+    def _reading(self, f) -> np.ndarray:
+        f = np.ascontiguousarray(f, dtype=float).reshape(-1)
+        m = int(self._w[ck.C_M])
+        if f.size != m:
+            raise InvalidInput(f"force reading: expected m = {m} values, got {f.size}")
+        return f
 
     def condition(self, f: np.ndarray) -> np.ndarray:
         """The reading the law sees: held or clamped, then filtered (updates the state)."""
-        f = np.asarray(f, dtype=float).reshape(-1)
-        rng = self.spec.range
-        if rng is not None and self._run is not None and (f >= rng[0]).all() \
-                and (f <= rng[1]).all():  # the common case: every reading inside the range
-            self._inside = f = f.copy()
-            self._run[:] = 0
-        elif rng is not None:
-            g = np.clip(f, *rng)
-            out = g != f
-            if self._run is None:
-                self._run = np.zeros(f.size, dtype=int)
-            if np.any(out):
-                self.clamped += 1
-                if self.spec.hold_samples and self._inside is not None:
-                    hold = out & (self._run < self.spec.hold_samples)
-                    g = np.where(hold, self._inside, g)
-                    self.held += int(np.any(hold))
-                self._inside = g if self._inside is None else np.where(out, self._inside, g)
-            else:
-                self._inside = g
-            self._run = np.where(out, self._run + 1, 0)
-            f = g
-        if self._a:
-            self._y = f.copy() if self._y is None else self._a * self._y + (1 - self._a) * f
-            f = self._y.copy()
-        self.last_reading = f
-        return f
+        ck.condition(self._reading(f), self._w)
+        self._seen = True
+        return self._fc.copy()
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
         """τ for the sample at t from the raw reading f (see the module docstring)."""
-        return self.act(t, q, v, self.condition(f))
+        integral = self._fused
+        if integral is None:
+            return self.act(t, q, v, self.condition(f))
+        try:
+            ck.condition_saving(f, integral, self._w)
+        except TypeError:  # not a float64 vector: convert (or name the bad reading)
+            ck.condition_saving(self._reading(f), integral, self._w)
+        self._seen = True
+        tau = self.controller.step(t, q, v, self._fc)
+        ck.guard(tau, self._before, integral, self._w)
+        return tau
 
     def act(self, t: float, q: np.ndarray, v: np.ndarray, fc: np.ndarray,
             controller=None) -> np.ndarray:
         """τ from a reading already conditioned, by ``controller`` (default this stage's)."""
-        ctrl, spec = self.controller if controller is None else controller, self.spec
-        guard = spec.integral_limit is not None or spec.conditional_integration
-        before = ctrl.integral if guard else None
+        ctrl = self.controller if controller is None else controller
+        if self._guarded:
+            self._before[:] = ctrl.integral
         tau = ctrl.step(t, q, v, fc)
         if self.damping is not None and getattr(ctrl, "kind", None) in ("vsc", "nominal"):
             tau = tau + self.damping.torque(q, v, fc, ctrl)
-        self.samples += 1
-        saturated = False
-        limits = self.torque_limits
-        if limits is not None and not (np.abs(tau) <= limits).all():
-            tau = np.clip(tau, -limits, limits)
-            saturated = True
-        self.saturated += int(saturated)
-        if saturated and spec.conditional_integration:
-            ctrl.set_integral(before)
-        elif spec.integral_limit is not None:
-            integral = ctrl.integral
-            if not (np.abs(integral) <= spec.integral_limit).all():
-                ctrl.set_integral(np.clip(integral, -spec.integral_limit, spec.integral_limit))
+        tau = np.ascontiguousarray(tau, dtype=float)
+        integral = np.array(ctrl.integral, dtype=float)
+        if ck.guard(tau, self._before, integral, self._w) & 2:
+            ctrl.set_integral(integral)
         return tau
 
     def summary(self) -> dict:
