@@ -141,13 +141,19 @@ class FastStep:
             raise InvalidSurface(SURFACE_FAILURES[status])
         return self.tau
 
-    def log_views(self) -> tuple[tuple[np.ndarray, ...], np.ndarray, int]:
-        """The buffers behind :meth:`log_arrays` and ε: ((r_p, ..., phi_hat), scalars, i).
+    def log_gather(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the log is: ``W.ravel()[idx]`` is what :meth:`log_arrays` and :attr:`eps` copy.
 
-        Each call of the step overwrites them in place (ε = ``scalars[i]``), so a loop
-        that records every sample fetches them once.
+        That is (r_p, r_pd, e_p, e_f, f_d, s, phi_hat, ε) of the last call, concatenated.
+        Each call of the step overwrites W in place, so a loop that records every sample
+        gathers these indices after each step (``kernels.loop_kernels.record``).
         """
-        return self._log_views, self._scalars, kern.SC_EPS
+        W = self._W
+        base, item = W.__array_interface__["data"][0], W.itemsize
+        views = (*self._log_views, self._scalars[kern.SC_EPS:kern.SC_EPS + 1])
+        idx = [np.arange(x.size) + (x.__array_interface__["data"][0] - base) // item
+               for x in views]
+        return W, np.concatenate(idx).astype(np.int64)
 
     def log_arrays(self) -> tuple[np.ndarray, ...]:
         """Copies of (r_p, r_pd, e_p, e_f, f_d, s, phi_hat) of the last call."""

@@ -231,14 +231,13 @@ class VscController:
         return ControllerLog(r_p=r_p, r_pd=r_pd, e_p=e_p, e_f=e_f, f_d=f_d, s=s,
                              eps=fast.eps, phi_hat=phi_hat)
 
-    def live_log(self) -> tuple[tuple[np.ndarray, ...], np.ndarray, int] | None:
-        """The compiled step's log buffers, overwritten in place by each step, or None.
+    def log_gather(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where the compiled step leaves its log, or None on the numpy path (read :attr:`log`).
 
-        ((r_p, r_pd, e_p, e_f, f_d, s, phi_hat), scalars, i) with ε = scalars[i]: what
-        :attr:`log` copies, for a loop that records every sample. None on the numpy path
-        (read :attr:`log` there).
+        (W, idx): after each step, ``W.ravel()[idx]`` is (r_p, r_pd, e_p, e_f, f_d, s,
+        phi_hat, ε) concatenated, for a loop that records every sample.
         """
-        return None if self._fast is None else self._fast.log_views()
+        return None if self._fast is None else self._fast.log_gather()
 
     # ------------------------------------------------------------------ the step
     def step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import ScenarioError
+from ..kernels import loop_kernels
 from ..model.robot import Robot
 from ..validation import vector
 
@@ -113,9 +114,10 @@ class JointLimits:
         """
         if self.mode == "ignore" or not self.names:
             return q, v
-        x = q[self.iq]
-        if (x >= self.lower).all() and (x <= self.upper).all():  # the common case
+        q = np.ascontiguousarray(q, dtype=float)
+        if loop_kernels.within(q, self.iq, self.lower, self.upper):  # the common case
             return q, v
+        x = q[self.iq]
         low, high = x < self.lower, x > self.upper
         out = low | high
         if not np.any(out):

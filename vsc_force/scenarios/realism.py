@@ -54,7 +54,10 @@ class Realism:
         """
         if not clipped:
             tau, _ = saturate(tau, self.torque_limits)
-        q, v = advance_sampling(plant, self.sensor, t, q, v, tau, dt, substeps)
+        if self.sensor is None:
+            q, v = plant.advance(t, q, v, tau, dt, substeps)
+        else:
+            q, v = advance_sampling(plant, self.sensor, t, q, v, tau, dt, substeps)
         return self.joint_limits.apply(t + dt, q, v, plant)
 
     def summary(self) -> dict:

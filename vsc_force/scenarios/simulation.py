@@ -21,6 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import SimulationDiverged, VscForceError
+from ..kernels import loop_kernels
+from ..kernels.loop_kernels import RecordLayout
 from .approach import CONTACT, ApproachRun
 from .builders import robot_model_path
 from .experiment import Experiment
@@ -135,22 +137,9 @@ def simulate(experiment: Experiment, duration: float | None = None,
     jacobian, selection_matrix = surfaces_hat.jacobian, selection.matrix
     T_fixed = (selection.matrix(np.zeros((m, 3))) if selection.kind == "direction"
                else None)  # fixed world directions: T does not depend on the state
-    rec = {
-        "q": np.empty((n, nq)), "v": np.empty((n, nv)), "tau": np.empty((n, nv)),
-        "f": np.empty((n, m)), "f_d": np.empty((n, m)), "r_p": np.empty((n, nv - m)),
-        "r_pd": np.empty((n, nv - m)), "e_p": np.empty((n, nv - m)), "e_f": np.empty((n, m)),
-        "s": np.empty((n, nv)), "phi": np.empty((n, m)), "lam": np.empty((n, m)),
-        "p": np.empty((n, 3)), "F": np.empty((n, 3)), "phi_hat": np.empty((n, m)),
-        "eps": np.empty(n), "active": np.empty((n, m), dtype=bool),
-        "f_true": np.empty((n, m)), "penetration": np.empty((n, m)),
-        "phase": np.full(n, CONTACT, dtype=np.int8),  # 0 approach, 1 settle, 2 contact
-    }
     D_hats, Ts_ = np.empty((n, m, 3)), np.empty((n, m, 3))
-    q_, v_, tau_, f_, fd_, rp_, rpd_, ep_, ef_, s_ = (rec[k] for k in (
-        "q", "v", "tau", "f", "f_d", "r_p", "r_pd", "e_p", "e_f", "s"))
-    phi_, lam_, p_, F_, phihat_, eps_, active_, ftrue_, pen_ = (rec[k] for k in (
-        "phi", "lam", "p", "F", "phi_hat", "eps", "active", "f_true", "penetration"))
-    realism = experiment.realism or build_realism(experiment)  # sensor, limits (issue 11)
+    pen_, phase_ = np.zeros((n, m)), np.full(n, CONTACT, dtype=np.int8)  # phase: 0 approach,
+    realism = experiment.realism or build_realism(experiment)  # 1 settle, 2 contact (issue 11)
     read, step, advance = realism.read, realism.stage.step, realism.advance
     run = None if experiment.approach is None else ApproachRun(experiment.approach,
                                                                realism.stage)  # issue 15
@@ -158,17 +147,25 @@ def simulate(experiment: Experiment, duration: float | None = None,
     realism.reset()  # resets the controller too
     q, v = (experiment.q0.copy(), experiment.v0.copy()) if run is None else run.start()
     f0, step = (experiment.f0, step) if run is None else (np.zeros(m), run.step)
-    # The plant's forces at each sample without the checks and copies of dynamics(), and
-    # the compiled step's log buffers fetched once (None: read ctrl.log / run.log).
+    # The plant's forces at each sample without the checks and copies of dynamics(); each
+    # sample's quantities go to one row of R in one call (kernels/loop_kernels.record),
+    # the compiled step's log gathered from its work matrix (None: read ctrl.log / run.log).
     forces = getattr(plant, "sample", None) or plant.dynamics
-    live = None if run is not None else getattr(ctrl, "live_log", lambda: None)()
-    if live is not None:
-        (lrp, lrpd, lep, lef, lfd, ls, lphihat), scalars, i_eps = live
+    gather = None if run is not None else getattr(ctrl, "log_gather", lambda: None)()
+    n_p = nv - m
+    layout = RecordLayout((("q", nq), ("v", nv), ("tau", nv), ("f", m), ("p", 3), ("F", 3),
+                           ("phi", m), ("lam", m), ("active", m), ("r_p", n_p),
+                           ("r_pd", n_p), ("e_p", n_p), ("e_f", m), ("f_d", m), ("s", nv),
+                           ("phi_hat", m), ("eps", 1)))
+    R, cols = np.empty((n, layout.width)), layout.cols
+    W, widx = gather if gather is not None else (np.zeros((1, 1)), np.zeros(0, np.int64))
+    log_cols = slice(layout.slices["r_p"].start, layout.width)
+    loop_kernels.ensure_compiled()
+    record = loop_kernels.record
     depth = getattr(plant, "penetration", None)  # compliant and MuJoCo engines
-    if depth is None:
-        pen_[:] = 0.0
     tau = None
     p0 = robot.frame_position(q, frame_id)
+    lim = np.array([_TRAVEL2, _SPEED2, _FORCE2, *p0])
     wall = time.perf_counter()
     every = max(1, n // 50)
     for k in range(n):
@@ -185,33 +182,39 @@ def simulate(experiment: Experiment, duration: float | None = None,
         tau = step(t, q, v, f)  # finite, or the controller raised (SingularJacobian)
         if k == 0:
             dyn = forces(t, q, v, tau)
-        F = dyn.F
-        _sanity(experiment, t, q, v, p - p0, F, dyn.phi)
-        q_[k], v_[k], tau_[k], f_[k], p_[k] = q, v, tau, f, p
-        if live is not None:
-            fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = lfd, lrp, lrpd, lep, lef
-            s_[k], phihat_[k], eps_[k] = ls, lphihat, scalars[i_eps]
-        else:
+        F, phi, active = dyn.F, dyn.phi, dyn.active
+        if active.dtype != np.int64:
+            active = active.astype(np.int64)
+        try:
+            insane = record(k, q, v, tau, f, p, F, phi, dyn.lam, active, W, widx, R, cols,
+                            lim)
+        except TypeError:  # an engine's arrays not contiguous float64: convert once
+            insane = record(k, *(np.ascontiguousarray(x, dtype=float) for x in (
+                q, v, tau, f, p, F, phi, dyn.lam)), active, W, widx, R, cols, lim)
+        if insane:
+            _sanity(experiment, t, q, v, p - p0, F, phi)
+        if gather is None:
             log = ctrl.log if run is None else run.log
-            fd_[k], rp_[k], rpd_[k], ep_[k], ef_[k] = (log.f_d, log.r_p, log.r_pd, log.e_p,
-                                                       log.e_f)
-            s_[k], phihat_[k], eps_[k] = log.s, log.phi_hat, log.eps
-        phi_[k], lam_[k], active_[k], F_[k] = dyn.phi, dyn.lam, dyn.active, F
-        ftrue_[k] = T @ F
+            R[k, log_cols] = np.concatenate((log.r_p, log.r_pd, log.e_p, log.e_f, log.f_d,
+                                             log.s, log.phi_hat, [log.eps]))
         if depth is not None:
             pen_[k] = depth(q)
         D_hats[k], Ts_[k] = D_hat, T
         if progress is not None and k % every == 0:
             progress(t, duration)
         if run is not None:
-            rec["phase"][k] = run.phase
+            phase_[k] = run.phase
             if run.finished:  # no contact within max_distance: the run ends here
                 n = k + 1
-                rec = {key: a[:n] for key, a in rec.items()}
-                D_hats, Ts_ = D_hats[:n], Ts_[:n]
         if k == n - 1:
             break
         q, v = advance(plant, t, q, v, tau, Ts, substeps, clipped=True)
+    rec = layout.arrays(R, n)
+    D_hats, Ts_ = D_hats[:n], Ts_[:n]
+    rec["active"] = rec["active"].astype(bool)
+    rec["eps"] = rec["eps"][:, 0].copy()
+    rec["f_true"] = (Ts_ @ rec["F"][:, :, None])[:, :, 0]  # T F, the true selected force
+    rec["penetration"], rec["phase"] = pen_[:n], phase_[:n]
     rec["t"] = np.arange(n) * Ts
     # The desired force as a world vector, for drawing: F_d = L̂ (T L̂)⁻¹ f_d, L̂ = D̂ᵀ.
     Dt = np.swapaxes(D_hats, 1, 2)
