@@ -1,12 +1,19 @@
-"""The closed loop's bookkeeping of one sample in one call: recording and checks.
+"""The closed loop's bookkeeping of one sample in one call each: reading and recording.
 
-:func:`~vsc_force.scenarios.simulation.simulate` keeps every per-sample quantity in one
-row of a float matrix (columns laid out by :class:`RecordLayout`) and calls
-:func:`record` once per sample: it writes the row, gathers the compiled controller's log
-from its work matrix, and runs the per-sample sanity test of the state, the force and Φ
-(the exact test and its message stay in ``simulation._sanity``). :func:`within` is the
-joint-limit watcher's common-case test. Written with numpy slices, so that the same code
-runs compiled (numba) or, without numba, as plain Python.
+:func:`~vsc_force.scenarios.simulation.simulate` calls, per sample,
+
+- :func:`reading` (compiled only, :class:`Reading`): the contact point p from the loop's
+  kinematics, the estimated gradients D̂(p) (Eq. 3, the primitives the compiled step
+  uses), the selection T (the normalised rows of D̂, or fixed directions) and, with an
+  ideal sensor, the reading f = T F;
+- :func:`record`: every per-sample quantity into one row of a float matrix (columns laid
+  out by :class:`RecordLayout`), the compiled controller's log gathered from its work
+  matrix, and the per-sample sanity test of the state, the force and Φ (the exact test and
+  its message stay in ``simulation._sanity``).
+
+:func:`within` is the joint-limit watcher's common-case test. :func:`record` and
+:func:`within` are written with numpy slices, so that they also run, without numba, as
+plain Python.
 """
 
 from __future__ import annotations
@@ -15,7 +22,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from . import primitives as prim
 from .jit import LazyKernels
+from .layout import SURF_STRIDE, record_of
 
 kernel = LazyKernels(globals())
 
@@ -84,11 +93,95 @@ def within(q, iq, lower, upper):
     return bool(np.all(x >= lower) and np.all(x <= upper))
 
 
+# ---------------------------------------------------------------- the reading
+# Header of the reading's work vector: sizes and flags, then segment offsets.
+G_M, G_KIND, G_IDEAL, G_PF, G_P, G_D, G_T, G_F, G_CODES, G_RECS, G_HV, G_HEADER = range(12)
+
+
+class Reading:
+    """The reading's work vector of one run, and views of its outputs.
+
+    Args:
+        surfaces: The estimated surfaces (each with a ``kernel_record``).
+        selection: The force selection (``kind`` "normal" or "direction").
+        frame_offset: The contact frame's position in its joint frame (3) [m].
+        ideal: Whether the sensor is ideal (then :func:`reading` forms f = T F).
+
+    Attributes:
+        p, D, T, f: Views of the outputs: p (3) [m], D̂ (m x 3), T (m x 3), f (m) [N].
+
+    Raises:
+        ValueError: A surface without a compiled form (the caller keeps the numpy path).
+    """
+
+    def __init__(self, surfaces, selection, frame_offset, ideal: bool):
+        records = [record_of(s) for s in surfaces]
+        if any(r is None for r in records):
+            raise ValueError("a surface has no compiled form")
+        m = len(records)
+        at, header = G_HEADER, {}
+        for name, size in (("pf", 3), ("p", 3), ("D", 3 * m), ("T", 3 * m), ("f", m),
+                           ("codes", m), ("recs", SURF_STRIDE * m), ("hv", 6)):
+            header[name] = at
+            at += size
+        w = np.zeros(at)
+        w[G_M], w[G_KIND], w[G_IDEAL] = m, selection.kind == "direction", ideal
+        for key, name in ((G_PF, "pf"), (G_P, "p"), (G_D, "D"), (G_T, "T"), (G_F, "f"),
+                          (G_CODES, "codes"), (G_RECS, "recs"), (G_HV, "hv")):
+            w[key] = header[name]
+        w[header["pf"]:header["pf"] + 3] = frame_offset
+        for i, r in enumerate(records):
+            w[header["codes"] + i] = r.code
+            o = header["recs"] + SURF_STRIDE * i
+            w[o:o + len(r.floats)] = r.floats
+        if selection.kind == "direction":
+            w[header["T"]:header["T"] + 3 * m] = np.asarray(selection.directions).ravel()
+        self.work = w
+        view = {name: w[o:] for name, o in header.items()}
+        self.p = view["p"][:3]
+        self.D = view["D"][:3 * m].reshape(m, 3)
+        self.T = view["T"][:3 * m].reshape(m, 3)
+        self.f = view["f"][:m]
+
+
+@kernel
+def reading(R, t, F, w):
+    """The contact point p = R p_f + t, D̂(p), T and (ideal sensor) f = T F, into w.
+
+    ``R``, ``t``: the contact joint's world rotation and translation. Returns 0, or the
+    primitives' failure code (a point where an estimated surface is not differentiable).
+    """
+    m = int(w[G_M])
+    pf, p = w[int(w[G_PF]):int(w[G_PF]) + 3], w[int(w[G_P]):int(w[G_P]) + 3]
+    for r in range(3):
+        p[r] = (R[r, 0] * pf[0] + R[r, 1] * pf[1] + R[r, 2] * pf[2]) + t[r]
+    o_d, o_t, o_f = int(w[G_D]), int(w[G_T]), int(w[G_F])
+    o_c, o_r, o_h = int(w[G_CODES]), int(w[G_RECS]), int(w[G_HV])
+    pdot, hv = w[o_h:o_h + 3], w[o_h + 3:o_h + 6]
+    for i in range(m):
+        grad = w[o_d + 3 * i:o_d + 3 * i + 3]
+        status, _, _ = prim.surface_terms(int(w[o_c + i]), w[o_r + SURF_STRIDE * i:
+                                                               o_r + SURF_STRIDE * (i + 1)],
+                                          p, pdot, grad, hv)
+        if status:
+            return status
+        if w[G_KIND] == 0.0:  # the normalised estimated gradient (ForceSelection.matrix)
+            norm = np.sqrt(grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2])
+            for j in range(3):
+                w[o_t + 3 * i + j] = grad[j] / norm
+    if w[G_IDEAL] != 0.0:
+        for i in range(m):
+            w[o_f + i] = (w[o_t + 3 * i] * F[0] + w[o_t + 3 * i + 1] * F[1]
+                          + w[o_t + 3 * i + 2] * F[2])
+    return 0
+
+
 _F1 = "float64[::1]"
 _SIGNATURES = {
     "record": f"int64(int64, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, "
               f"int64[::1], float64[:, ::1], int64[::1], float64[:, ::1], int64[::1], {_F1})",
     "within": f"boolean({_F1}, int64[::1], {_F1}, {_F1})",
+    "reading": f"int64(float64[::1, :], {_F1}, {_F1}, {_F1})",
 }
 
 
@@ -101,6 +194,7 @@ def ensure_compiled() -> bool:
     if not jit_available()[0]:
         return False
     try:
+        prim.ensure_compiled()
         kernel.compile(_SIGNATURES)
     except Exception:  # numba could not compile: the plain Python functions remain
         return False

@@ -102,6 +102,27 @@ def _divergence_hint(experiment: Experiment) -> str:
     return "likely cause: " + "; ".join(hints)
 
 
+def _reader(experiment: Experiment, realism, model, data, frame_id: int):
+    """The compiled reading of this run (:class:`loop_kernels.Reading`), or None.
+
+    None without numba, or when an estimated surface has no compiled form, or the
+    contact joint's placement is not an eigenpy view (then the loop forms p, D̂ and T with
+    Pinocchio and numpy).
+    """
+    if not loop_kernels.ensure_compiled():
+        return None
+    joint = data.oMi[model.frames[frame_id].parentJoint]
+    if not (joint.rotation.flags.f_contiguous and joint.translation.flags.c_contiguous):
+        return None
+    try:
+        return loop_kernels.Reading(experiment.controller.coordinates.surfaces,
+                                    experiment.force_selection,
+                                    model.frames[frame_id].placement.translation,
+                                    realism.sensor is None)
+    except ValueError:
+        return None
+
+
 def simulate(experiment: Experiment, duration: float | None = None,
              progress: Callable[[float, float], None] | None = None,
              analyse: bool = True) -> SimulationResult:
@@ -168,17 +189,35 @@ def simulate(experiment: Experiment, duration: float | None = None,
     lim = np.array([_TRAVEL2, _SPEED2, _FORCE2, *p0])
     wall = time.perf_counter()
     every = max(1, n // 50)
+    reader = _reader(experiment, realism, model, data, frame_id)
+    if reader is not None:  # p, D̂, T and an ideal reading in one compiled call
+        reading, work = loop_kernels.reading, reader.work
+        joint = data.oMi[model.frames[frame_id].parentJoint]
+        Rj, tj, zero = joint.rotation, joint.translation, np.zeros(3)
+        p, D_hat, T = reader.p, reader.D, reader.T
+        ideal = realism.sensor is None
     for k in range(n):
         t = k * Ts
         kinematics(model, data, q)
-        p = placement(model, data, frame_id).translation
-        D_hat = jacobian(p)
-        T = T_fixed if T_fixed is not None else selection_matrix(D_hat)
-        if tau is None:
-            f = np.asarray(f0, dtype=float)
-        else:
+        if tau is not None:
             dyn = forces(t, q, v, tau)
-            f = read(dyn.F, T, f0)
+        if reader is None:
+            p = placement(model, data, frame_id).translation
+            D_hat = jacobian(p)
+            T = T_fixed if T_fixed is not None else selection_matrix(D_hat)
+            f = np.asarray(f0, dtype=float) if tau is None else read(dyn.F, T, f0)
+        else:
+            F_in = zero if tau is None else dyn.F
+            try:
+                code = reading(Rj, tj, F_in, work)
+            except TypeError:  # an engine's force not a contiguous float64 vector
+                code = reading(Rj, tj, np.ascontiguousarray(F_in, dtype=float), work)
+            if code:
+                jacobian(p)  # raises the surface's own InvalidSurface
+            if tau is None:
+                f = np.asarray(f0, dtype=float)
+            else:
+                f = reader.f.copy() if ideal else read(dyn.F, T, f0)
         tau = step(t, q, v, f)  # finite, or the controller raised (SingularJacobian)
         if k == 0:
             dyn = forces(t, q, v, tau)
