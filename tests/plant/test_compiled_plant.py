@@ -210,6 +210,44 @@ def test_one_substep_agrees_from_random_states(robots, name):
 
 @needs_numba
 @pytest.mark.parametrize("name", ["panda", "ur5", "kinova", "ums2"])
+@pytest.mark.parametrize("dist", ["sine", "callable"])
+def test_advance_after_sample_reuses_its_evaluation(robots, name, dist, monkeypatch):
+    """The loop's reading (sample at t, q, v under the old τ) then advance under the new τ:
+    stage 0 shifts the reading's ABA (affine in τ) instead of calling pin.aba again, and the
+    states equal the numpy path's to round-off. A Python disturbance, or another state,
+    takes the full ABA."""
+    robot, frame = robots[name], ROBOTS[name][1]
+    rng = np.random.default_rng(zlib.crc32(f"reuse-{name}-{dist}".encode()))
+    surfaces, q0, tau = pushing_start(robot, frame, "plane" if name == "ums2" else "sphere",
+                                      rng)
+    amp = rng.normal(size=robot.nv)
+    disturbance = (SineDisturbance(amp, 1.3) if dist == "sine" else
+                   CallableDisturbance(lambda t: amp * math.cos(t), robot.nv))
+    fast, slow = pair(robot, frame, surfaces, friction=0.3, disturbance=disturbance,
+                      sliding_regularization=0.01)
+    q = slow.project(q0)
+    v = slow.consistent_velocity(q, 0.1 * rng.normal(size=robot.nv))
+    calls = []
+    aba = pin.aba
+    monkeypatch.setattr(pin, "aba", lambda *a: calls.append(1) or aba(*a))
+    t = 0.37
+    for trial in range(3):
+        old_tau = tau + rng.normal(scale=5.0, size=robot.nv)
+        fast.sample(t, q, v, old_tau)
+        calls.clear()
+        other = q.copy() if trial == 2 else q  # trial 2: the sample was of another array
+        got = fast.advance(t, other, v, tau, SAMPLE, 4)
+        n_fast = len(calls)
+        expected = slow.advance(t, q, v, tau, SAMPLE, 4)
+        assert close(got[0], expected[0]) and close(got[1], expected[1]), (trial, got[1] -
+                                                                            expected[1])
+        reused = dist == "sine" and trial < 2
+        assert n_fast == 16 - reused, (trial, n_fast)
+        q, v, t = got[0], got[1], t + SAMPLE
+
+
+@needs_numba
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova", "ums2"])
 def test_dynamics_agree(robots, name):
     """Plant.dynamics: every field, with the plant's set (released or not) or a given one."""
     robot, frame = robots[name], ROBOTS[name][1]

@@ -463,6 +463,29 @@ def inverse_mass(ptrs, nv):
 
 
 @kernel
+def shift_free(ptrs, fw, iw, dtau, dd):
+    """The last ``pin.aba``'s outputs for an effective torque changed by Δτ at the same (q, v).
+
+    ABA is affine in τ: q̈_free += M⁻¹ Δτ (dd := M⁻¹ Δτ) and the contact joint's spatial
+    acceleration += J dd over its supporting columns. ``computeMinverse`` must have run at
+    this q.
+    """
+    nv = iw[I_NV]
+    symv(inverse_mass(ptrs, nv), dtau, dd, nv)
+    ddq = free_acceleration(ptrs, nv)
+    for c in range(nv):
+        ddq[c] += dd[c]
+    J6 = _farray(_voidptr(ptrs[P_J]), (6, nv), np.float64)
+    oa = _carray(_voidptr(ptrs[P_OA]), (6,), np.float64)
+    sup = iw[iw[O_SUP]:iw[O_SUP] + iw[I_NSUP]]
+    for r in range(6):
+        f = 0.0
+        for c in sup:
+            f += J6[r, c] * dd[c]
+        oa[r] += f
+
+
+@kernel
 def rates(fw, iw, a, a0, phid, phidd):
     """Φ̇ = D ṗ and Φ̈ = D p̈ + κ, p̈ = p̈_free + J (q̈ - q̈_free), after :func:`contact`."""
     nv, m = iw[I_NV], iw[I_M]

@@ -208,6 +208,27 @@ def stage(ptrs):
 
 
 @kernel
+def reuse(ptrs, tb_before):
+    """Stage 0's ``pin.aba`` and ``computeMinverse`` from an evaluation at the same (q, v).
+
+    Call after :func:`begin` instead of those two Pinocchio calls when the data still hold
+    their outputs at this (q, v) under the effective torque ``tb_before`` (the closed
+    loop's reading, ``Plant.sample``): ABA is affine in τ (:func:`plant_solve.shift_free`).
+    Then :func:`stage` as usual. Returns 0, or BAD_TAU when tb_before has not nv entries.
+    """
+    fw, iw = ps.work(ptrs)
+    nv = iw[I_NV]
+    if tb_before.size != nv:
+        return BAD_TAU
+    tb = ps.seg(fw, iw, O_TB, nv)
+    dtau = np.empty(nv)
+    for c in range(nv):
+        dtau[c] = tb[c] - tb_before[c]
+    ps.shift_free(ptrs, fw, iw, dtau, np.empty(nv))
+    return 0
+
+
+@kernel
 def evaluate(ptrs, v, mask, resolve, mu, v_reg):
     """``Plant.dynamics`` after ``pin.aba`` (WORLD) and ``computeMinverse`` at (q, v, τ_eff).
 
@@ -324,6 +345,7 @@ _SIGNATURES = {
              "int64, float64, float64, float64)",
     "stage": "int64(int64[::1])",
     "guard": "int64(int64[::1])",
+    "reuse": "int64(int64[::1], float64[::1])",
     "evaluate": "int64(int64[::1], float64[::1], boolean[::1], boolean, float64, float64)",
 }
 

@@ -53,6 +53,10 @@ class CompiledBackend(PlantBackend):
                                                list(world.surfaces), world.disturbance,
                                                p.unilateral, p.kd, p.kp)
         self._synced: list[int] | None = None
+        # The (t, q, v) whose pin.aba and computeMinverse the data hold (set by _evaluate,
+        # cleared by advance), with that effective torque: advance's first stage reuses them.
+        self._held: tuple | None = None
+        self._held_tb = np.zeros(world.model.nv)
 
     @property
     def checks_state(self) -> bool:
@@ -69,8 +73,13 @@ class CompiledBackend(PlantBackend):
     def _evaluate(self, t, q, v, tau, mask, resolve) -> int:
         """Pinocchio's ``aba`` and M⁻¹ at (q, v, τ), then the kernel; its status code."""
         K, w, p = self.kernel, self.world, self.world.parameters
-        pin.aba(w.model, w.data, q, v, w.tau_eff(t, tau), WORLD)
+        tb = w.tau_eff(t, tau)
+        self._held = None
+        pin.aba(w.model, w.data, q, v, tb, WORLD)
         pin.computeMinverse(w.model, w.data)
+        if not K.python_disturbance:
+            self._held_tb[:] = tb
+            self._held = (t, q, v)
         return plant_kernel.evaluate(K.ptrs, v, mask, bool(resolve), p.friction,
                                      p.sliding_regularization)
 
@@ -132,13 +141,19 @@ class CompiledBackend(PlantBackend):
         dist = w.disturbance if K.python_disturbance else None
         if dist is not None:
             tau = K.tau.copy()
+        held, self._held = self._held, None
+        # The loop's reading evaluated the dynamics at this very (t, q, v) (Plant.sample):
+        # the first stage shifts that ABA to the new torque instead of repeating it.
+        reused = (held is not None and held[1] is q and held[2] is v and held[0] == t
+                  and plant_kernel.reuse(ptrs, self._held_tb) == 0)
         for i in range(4 * substeps):
-            if dist is not None:
-                k, j = divmod(i, 4)
-                tb[:] = tau - dist(t + k * h + _RK4_NODES[j] * h)
-            aba(model, data, qb, vb, tb, WORLD)
-            if constrained:
-                minverse(model, data)
+            if i or not reused:
+                if dist is not None:
+                    k, j = divmod(i, 4)
+                    tb[:] = tau - dist(t + k * h + _RK4_NODES[j] * h)
+                aba(model, data, qb, vb, tb, WORLD)
+                if constrained:
+                    minverse(model, data)
             code = stage(ptrs)
             if code:
                 if code > free:
