@@ -32,7 +32,7 @@ INSANE = 1
 """Bit of :func:`record`'s result: the sample failed the cheap sanity test."""
 
 # Columns of ``cols`` (start of each block in a row).
-(K_Q, K_V, K_TAU, K_F, K_P, K_FW, K_PHI, K_LAM, K_ACT, K_LOG, K_END) = range(11)
+(K_Q, K_V, K_TAU, K_F, K_P, K_FW, K_PHI, K_LAM, K_ACT, K_DT, K_LOG, K_END) = range(12)
 # Entries of ``lim``: squared limits, then the start point p0.
 L_TRAVEL2, L_SPEED2, L_FORCE2, L_P0 = 0, 1, 2, 3
 
@@ -41,7 +41,7 @@ class RecordLayout:
     """Named column blocks of the record matrix.
 
     Args:
-        blocks: (name, width) in order; the first ten are those of :func:`record`.
+        blocks: (name, width) in order; the first eleven are those of :func:`record`.
     """
 
     def __init__(self, blocks: Sequence[tuple[str, int]]):
@@ -60,11 +60,12 @@ class RecordLayout:
 
 
 @kernel
-def record(k, q, v, tau, f, p, F, phi, lam, active, W, widx, R, cols, lim):
+def record(k, q, v, tau, f, p, F, phi, lam, active, dt, W, widx, R, cols, lim):
     """Write sample k's row of R and test it; returns 0 or :data:`INSANE`.
 
-    ``widx``: flat indices into the work matrix W of the controller's log (empty: the
-    caller writes the log itself). The test is that of ``simulation._sanity``'s cheap
+    ``dt``: D̂ and T (row-major, m x 3 each) concatenated. ``widx``: flat indices into
+    the work matrix W of the controller's log (empty: the caller writes the log itself).
+    The test is that of ``simulation._sanity``'s cheap
     bound: ‖p - p0‖², ‖v‖², ‖F‖² and ‖Φ‖² within the squared limits (NaN fails).
     """
     row = R[k]
@@ -76,7 +77,8 @@ def record(k, q, v, tau, f, p, F, phi, lam, active, W, widx, R, cols, lim):
     row[cols[K_FW]:cols[K_PHI]] = F
     row[cols[K_PHI]:cols[K_LAM]] = phi
     row[cols[K_LAM]:cols[K_ACT]] = lam
-    row[cols[K_ACT]:cols[K_LOG]] = active
+    row[cols[K_ACT]:cols[K_DT]] = active
+    row[cols[K_DT]:cols[K_LOG]] = dt
     if widx.size:
         row[cols[K_LOG]:cols[K_LOG] + widx.size] = W.ravel()[widx]
     d = p - lim[L_P0:L_P0 + 3]
@@ -142,6 +144,7 @@ class Reading:
         self.D = view["D"][:3 * m].reshape(m, 3)
         self.T = view["T"][:3 * m].reshape(m, 3)
         self.f = view["f"][:m]
+        self.DT = view["D"][:6 * m]  # D̂ then T, as record() takes them
 
 
 @kernel
@@ -179,7 +182,8 @@ def reading(R, t, F, w):
 _F1 = "float64[::1]"
 _SIGNATURES = {
     "record": f"int64(int64, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, {_F1}, "
-              f"int64[::1], float64[:, ::1], int64[::1], float64[:, ::1], int64[::1], {_F1})",
+              f"int64[::1], {_F1}, float64[:, ::1], int64[::1], float64[:, ::1], "
+              f"int64[::1], {_F1})",
     "within": f"boolean({_F1}, int64[::1], {_F1}, {_F1})",
     "reading": f"int64(float64[::1, :], {_F1}, {_F1}, {_F1})",
 }

@@ -208,6 +208,23 @@ def stage(ptrs):
 
 
 @kernel
+def effective(ptrs, tau_in, t):
+    """τ - f̄(t) into TB (the effective torque ``pin.aba`` takes) for a torque τ at t.
+
+    For the disturbances the kernel knows (not DIST_PYTHON). Returns 0, or BAD_TAU when
+    τ has not nv finite entries (TB unchanged).
+    """
+    fw, iw = ps.work(ptrs)
+    nv = iw[I_NV]
+    if tau_in.size != nv or not ps.finite(tau_in, nv):
+        return BAD_TAU
+    tau = ps.seg(fw, iw, O_TAU, nv)
+    ps.copy(tau_in, tau, nv)
+    rk4.tau_eff(fw, iw, t, ps.seg(fw, iw, O_TB, nv))
+    return 0
+
+
+@kernel
 def reuse(ptrs, tb_before):
     """Stage 0's ``pin.aba`` and ``computeMinverse`` from an evaluation at the same (q, v).
 
@@ -346,6 +363,7 @@ _SIGNATURES = {
     "stage": "int64(int64[::1])",
     "guard": "int64(int64[::1])",
     "reuse": "int64(int64[::1], float64[::1])",
+    "effective": "int64(int64[::1], float64[::1], float64)",
     "evaluate": "int64(int64[::1], float64[::1], boolean[::1], boolean, float64, float64)",
 }
 

@@ -158,7 +158,6 @@ def simulate(experiment: Experiment, duration: float | None = None,
     jacobian, selection_matrix = surfaces_hat.jacobian, selection.matrix
     T_fixed = (selection.matrix(np.zeros((m, 3))) if selection.kind == "direction"
                else None)  # fixed world directions: T does not depend on the state
-    D_hats, Ts_ = np.empty((n, m, 3)), np.empty((n, m, 3))
     pen_, phase_ = np.zeros((n, m)), np.full(n, CONTACT, dtype=np.int8)  # phase: 0 approach,
     realism = experiment.realism or build_realism(experiment)  # 1 settle, 2 contact (issue 11)
     read, step, advance = realism.read, realism.stage.step, realism.advance
@@ -175,7 +174,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
     gather = None if run is not None else getattr(ctrl, "log_gather", lambda: None)()
     n_p = nv - m
     layout = RecordLayout((("q", nq), ("v", nv), ("tau", nv), ("f", m), ("p", 3), ("F", 3),
-                           ("phi", m), ("lam", m), ("active", m), ("r_p", n_p),
+                           ("phi", m), ("lam", m), ("active", m), ("DT", 6 * m), ("r_p", n_p),
                            ("r_pd", n_p), ("e_p", n_p), ("e_f", m), ("f_d", m), ("s", nv),
                            ("phi_hat", m), ("eps", 1)))
     R, cols = np.empty((n, layout.width)), layout.cols
@@ -194,8 +193,10 @@ def simulate(experiment: Experiment, duration: float | None = None,
         reading, work = loop_kernels.reading, reader.work
         joint = data.oMi[model.frames[frame_id].parentJoint]
         Rj, tj, zero = joint.rotation, joint.translation, np.zeros(3)
-        p, D_hat, T = reader.p, reader.D, reader.T
+        p, D_hat, T, DT = reader.p, reader.D, reader.T, reader.DT
         ideal = realism.sensor is None
+    else:
+        DT = np.empty(6 * m)  # D̂ and T for record()
     for k in range(n):
         t = k * Ts
         kinematics(model, data, q)
@@ -206,6 +207,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
             D_hat = jacobian(p)
             T = T_fixed if T_fixed is not None else selection_matrix(D_hat)
             f = np.asarray(f0, dtype=float) if tau is None else read(dyn.F, T, f0)
+            DT[:3 * m], DT[3 * m:] = D_hat.ravel(), T.ravel()
         else:
             F_in = zero if tau is None else dyn.F
             try:
@@ -225,11 +227,11 @@ def simulate(experiment: Experiment, duration: float | None = None,
         if active.dtype != np.int64:
             active = active.astype(np.int64)
         try:
-            insane = record(k, q, v, tau, f, p, F, phi, dyn.lam, active, W, widx, R, cols,
-                            lim)
+            insane = record(k, q, v, tau, f, p, F, phi, dyn.lam, active, DT, W, widx, R,
+                            cols, lim)
         except TypeError:  # an engine's arrays not contiguous float64: convert once
             insane = record(k, *(np.ascontiguousarray(x, dtype=float) for x in (
-                q, v, tau, f, p, F, phi, dyn.lam)), active, W, widx, R, cols, lim)
+                q, v, tau, f, p, F, phi, dyn.lam)), active, DT, W, widx, R, cols, lim)
         if insane:
             _sanity(experiment, t, q, v, p - p0, F, phi)
         if gather is None:
@@ -238,7 +240,6 @@ def simulate(experiment: Experiment, duration: float | None = None,
                                              log.s, log.phi_hat, [log.eps]))
         if depth is not None:
             pen_[k] = depth(q)
-        D_hats[k], Ts_[k] = D_hat, T
         if progress is not None and k % every == 0:
             progress(t, duration)
         if run is not None:
@@ -249,7 +250,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
             break
         q, v = advance(plant, t, q, v, tau, Ts, substeps, clipped=True)
     rec = layout.arrays(R, n)
-    D_hats, Ts_ = D_hats[:n], Ts_[:n]
+    DTs = rec.pop("DT").reshape(n, 2, m, 3)
+    D_hats, Ts_ = DTs[:, 0], DTs[:, 1]
     rec["active"] = rec["active"].astype(bool)
     rec["eps"] = rec["eps"][:, 0].copy()
     rec["f_true"] = (Ts_ @ rec["F"][:, :, None])[:, :, 0]  # T F, the true selected force

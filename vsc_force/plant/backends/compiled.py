@@ -7,6 +7,8 @@ reports events and failures by status codes.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pinocchio as pin
 
@@ -73,7 +75,12 @@ class CompiledBackend(PlantBackend):
     def _evaluate(self, t, q, v, tau, mask, resolve) -> int:
         """Pinocchio's ``aba`` and M⁻¹ at (q, v, τ), then the kernel; its status code."""
         K, w, p = self.kernel, self.world, self.world.parameters
-        tb = w.tau_eff(t, tau)
+        tb = None
+        if not K.python_disturbance:  # τ - f̄(t) by the kernel, as advance forms it
+            with contextlib.suppress(TypeError):  # not a float64 vector: the Python form
+                tb = K.tb if plant_kernel.effective(K.ptrs, tau, float(t)) == 0 else None
+        if tb is None:
+            tb = w.tau_eff(t, tau)
         self._held = None
         pin.aba(w.model, w.data, q, v, tb, WORLD)
         pin.computeMinverse(w.model, w.data)
