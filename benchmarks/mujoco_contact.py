@@ -1,9 +1,11 @@
 """Issue 12's acceptance of ``friction = "contact"``: MuJoCo's own friction, the realistic sensor.
 
     PYTHONPATH=$PWD python benchmarks/mujoco_contact.py [--scenarios a,b] [--duration s]
-        [--friction contact|explicit] [--json out.json]
+        [--friction contact|explicit] [--set key=value ...] [--json out.json]
 
-Each scenario runs on MuJoCo with ``plant.mujoco.friction = "contact"``, the sensor of the
+Each scenario runs on MuJoCo with ``plant.mujoco.friction = "contact"`` (its defaults: the
+elliptic cone with ``cone_correction``; ``--set plant.mujoco.cone_correction=false`` for
+MuJoCo's cone as it is), the sensor of the
 realistic scenarios (0.3 N noise, 0.2 N bias, one sample of delay, 500 Hz bandwidth fed by
 every MuJoCo step, 2 spikes/s of 500 N) and the controller's default input conditioning.
 A row passes when max |e_p| ≤ 2 mm after reaching, the 50 ms moving mean of the true force
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -32,10 +35,14 @@ SETTLE = 0.2   # [s]
 EXCUSED = {"ums2": (1.9, 2.1)}  # [s] the UMS-2's force reversal window (issue 12)
 
 
-def overrides(duration: float | None = None, friction: str = "contact") -> list[str]:
-    """The ``--set`` list of the acceptance runs (``friction``: plant.mujoco.friction)."""
+def overrides(duration: float | None = None, friction: str = "contact",
+              extra: Sequence[str] = ()) -> list[str]:
+    """The ``--set`` list of the acceptance runs (``friction``: plant.mujoco.friction).
+
+    ``extra`` are further ``--set`` entries (e.g. ``plant.mujoco.cone_correction=false``).
+    """
     out = ["plant.engine=mujoco", f"plant.mujoco.friction={friction}",
-           'plant.contact={kind="rigid"}', *REALISTIC_SENSOR]
+           'plant.contact={kind="rigid"}', *REALISTIC_SENSOR, *extra]
     return out + ([f"duration={duration}"] if duration else [])
 
 
@@ -86,12 +93,13 @@ def acceptance(result, experiment, steps: np.ndarray) -> dict:
     return out
 
 
-def run(name: str, duration: float | None = None, friction: str = "contact") -> dict:
+def run(name: str, duration: float | None = None, friction: str = "contact",
+        extra: Sequence[str] = ()) -> dict:
     """One scenario's acceptance numbers, or the error that stopped it (a divergence)."""
     from vsc_force.scenarios.simulation import simulate
 
     try:
-        ex = build_experiment(Scenario.load(name, overrides(duration, friction)))
+        ex = build_experiment(Scenario.load(name, overrides(duration, friction, extra)))
         steps: list[np.ndarray] = []
         ex.plant.force_listener = lambda _t, F: steps.append(F.copy())
         result = simulate(ex, analyse=False)
@@ -106,6 +114,8 @@ def main() -> None:
     ap.add_argument("--scenarios", default=",".join(builtin_names()))
     ap.add_argument("--duration", type=float, default=None)
     ap.add_argument("--friction", default="contact", choices=["contact", "explicit"])
+    ap.add_argument("--set", action="append", default=[], dest="extra",
+                    help="a further --set entry, e.g. plant.mujoco.cone_correction=false")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
@@ -113,7 +123,7 @@ def main() -> None:
           "max τ/limit | lift-offs | pen. [mm] | pass |")
     print("|" + "---|" * 7)
     for name in args.scenarios.split(","):
-        r = run(name, args.duration, args.friction)
+        r = run(name, args.duration, args.friction, args.extra)
         rows.append({"scenario": name, **r})
         if "error" in r:
             print(f"| {name} | error: {r['error']} | | | | | no |", flush=True)

@@ -1,18 +1,24 @@
 """Hop statistics of MuJoCo's stiff sliding contact under a constant push (no controller).
 
-    PYTHONPATH=$PWD python benchmarks/mujoco_hops.py [--duration 0.5]
+    PYTHONPATH=$PWD python benchmarks/mujoco_hops.py [--duration 0.5] [--timesteps]
 
 The UMS-2 pushes its true wall (x - 0.3 y = 0, μ = 0.2) with τ = g + Jᵀ(30 N n̂) plus
 15 N up the vertical joint, so the tool slides up the wall while pressing 30 N. Every
 MuJoCo step's force (``MujocoPlant.force_listener``) is split into its normal part
 f_n = F·n̂; the table gives the fraction of steps with f_n < 1 N ("hops"), the mean,
 max and standard deviation of f_n, and the mean friction ratio |F_t| / f_n, for each
-friction mode and cone, beside the rigid plant at the same samples.
+friction mode and cone, beside the rigid plant at the same samples. ``--timesteps``
+prints instead the hop statistics against MuJoCo's timestep (elliptic cone, as MuJoCo has
+it and with the cone correction), with the reading a 500 Hz first-order sensor filter fed
+by every step gives at the sample instants (its mean and standard deviation over the last
+two thirds of the run) and MuJoCo's wall time per 1.25 ms sample.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import time
 
 import numpy as np
 
@@ -45,16 +51,28 @@ def stats(forces: np.ndarray) -> dict:
             else float("nan")}
 
 
-def run_mujoco(robot: Robot, options: MujocoOptions, duration: float) -> dict:
-    """Step forces of one MuJoCo configuration."""
+def run_mujoco(robot: Robot, options: MujocoOptions, duration: float,
+               bandwidth_hz: float = 500.0) -> dict:
+    """Step forces of one MuJoCo configuration, and the filtered reading at the samples."""
     plant = MujocoPlant(robot, "tool", [WALL], 0.2, options=options, check_at=np.zeros(2))
     steps: list[np.ndarray] = []
     plant.force_listener = lambda t, F: steps.append(F.copy())
     q, v, tau = np.zeros(2), np.zeros(2), push(robot)
+    n = WALL.normal / np.linalg.norm(WALL.normal)
+    decay = math.exp(-2.0 * math.pi * bandwidth_hz * plant.timestep)
+    y, readings = 0.0, []
+    start = time.perf_counter()
     for k in range(round(duration / TS)):
+        first = len(steps)
         q, v = plant.advance(k * TS, q, v, tau, TS, 4)
+        for F in steps[first:]:  # the sensor's exact filter step of a held input
+            y = decay * y + (1.0 - decay) * float(F @ n)
+        readings.append(y)
+    cost = (time.perf_counter() - start) / round(duration / TS) * 1e6
     out = stats(np.array(steps))
-    out["speed"] = float(v[0])
+    late = np.array(readings[len(readings) // 3:])
+    out.update(speed=float(v[0]), reading_mean=float(late.mean()),
+               reading_std=float(late.std()), cost_us=cost)
     return out
 
 
@@ -107,22 +125,49 @@ def run_point_mass(cone: str, duration: float) -> dict:
             "speed": float(d.qvel[0])}
 
 
+UNCORRECTED = {"cone_correction": False}
 CASES = [
     ("explicit", {}),
-    ("contact, pyramidal", {"friction": "contact"}),
-    ("contact, elliptic", {"friction": "contact", "cone": "elliptic"}),
-    ("contact, elliptic, impratio 100", {"friction": "contact", "cone": "elliptic",
-                                         "impratio": 100.0}),
-    ("contact, solref 0.02 s", {"friction": "contact", "solref": (0.02, 1.0)}),
+    ("contact, pyramidal", {"friction": "contact", "cone": "pyramidal", **UNCORRECTED}),
+    ("contact, elliptic", {"friction": "contact", **UNCORRECTED}),
+    ("contact, elliptic, impratio 100", {"friction": "contact", "impratio": 100.0,
+                                         **UNCORRECTED}),
+    ("contact, elliptic, solref 0.02 s", {"friction": "contact", "solref": (0.02, 1.0),
+                                          **UNCORRECTED}),
+    ("contact, elliptic, corrected (default)", {"friction": "contact"}),
 ]
+TIMESTEPS = (TS / 4, TS / 10, TS / 20, TS / 40, TS / 80)  # 312.5 µs ... 15.6 µs
+
+
+def timestep_table(robot: Robot, duration: float) -> None:
+    """Print the hop statistics against MuJoCo's timestep (elliptic cone)."""
+    print("| timestep [µs] | solref τ_c [s] | cone correction | steps with f_n < 1 N | "
+          "max/mean f_n | reading at the samples: mean, std [N] | µs per sample |")
+    print("|---|---|---|---|---|---|---|")
+    for h in TIMESTEPS:
+        for tc, corrected in ((0.002, False), (2.0 * h, False), (0.002, True)):
+            if corrected and h < TS / 20:
+                continue
+            r = run_mujoco(robot, MujocoOptions(friction="contact", timestep=h,
+                                                solref=(tc, 1.0),
+                                                cone_correction=corrected), duration)
+            print(f"| {1e6 * h:.2f} | {tc:.3g} | {'yes' if corrected else 'no'} | "
+                  f"{100 * r['hop_fraction']:.1f} % | {r['max'] / r['mean']:.1f} | "
+                  f"{r['reading_mean']:.2f}, {r['reading_std']:.2f} | {r['cost_us']:.0f} |",
+                  flush=True)
 
 
 def main() -> None:
     """Print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=0.5)
+    ap.add_argument("--timesteps", action="store_true",
+                    help="the hop statistics against MuJoCo's timestep instead")
     args = ap.parse_args()
     robot = Robot.load("ums2", gravity=[0.0, -9.8, 0.0])
+    if args.timesteps:
+        timestep_table(robot, args.duration)
+        return
     print("| plant | steps with f_n < 1 N | mean f_n [N] | max f_n [N] | std f_n [N] | "
           "mean abs(F_t)/f_n | sliding speed at the end [m/s] |")
     print("|---|---|---|---|---|---|---|")

@@ -55,23 +55,29 @@ class MujocoOptions:
         timestep: MuJoCo step h [s]; None: the scenario's sample_time / substeps.
         solref: (time constant [s], damping ratio [-]) of the soft contact.
         solimp: (d0, dwidth, width [m], midpoint, power) impedance of the soft contact.
-        cone: Friction cone of ``friction = "contact"``: ``"pyramidal"`` or ``"elliptic"``.
+        cone: Friction cone of ``friction = "contact"``: ``"elliptic"`` or ``"pyramidal"``.
         impratio: Ratio of frictional to normal impedance [-] (elliptic cones).
         friction: ``"explicit"``: a frictionless MuJoCo contact plus the scenario's Coulomb
-            law at the contact point from the previous step's normal force; ``"contact"``:
-            MuJoCo's own contact friction.
+            law at the contact point, solved with the normal force it causes;
+            ``"contact"``: MuJoCo's own contact friction.
         tool_radius: Radius r of the contact sphere [m].
+        cone_correction: With ``friction = "contact"`` (elliptic cone only): take out of
+            each contact's normal reference the separating term μ‖a_t − a_ref,t‖ that
+            MuJoCo's convex cone adds to a sliding contact, so that it does not hop
+            (docs/mujoco.md); False: MuJoCo's contact as it is.
     """
 
     timestep: float | None = None
     solref: tuple[float, float] = (0.002, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.99, 0.99, 0.001, 0.5, 2.0)
-    cone: str = "pyramidal"
+    cone: str = "elliptic"
     impratio: float = 1.0
     friction: str = "explicit"
     tool_radius: float = 0.001
+    cone_correction: bool = True
 
-    KEYS = ("timestep", "solref", "solimp", "cone", "impratio", "friction", "tool_radius")
+    KEYS = ("timestep", "solref", "solimp", "cone", "impratio", "friction", "tool_radius",
+            "cone_correction")
 
     @classmethod
     def from_spec(cls, spec: Mapping | None, key: str = "plant.mujoco") -> MujocoOptions:
@@ -106,7 +112,19 @@ class MujocoOptions:
         if "tool_radius" in spec:
             out["tool_radius"] = real(spec["tool_radius"], f"{key}.tool_radius [m]",
                                       positive=True)
-        return cls(**out)
+        if "cone_correction" in spec:
+            if not isinstance(spec["cone_correction"], bool):
+                raise InvalidInput(f"{key}.cone_correction must be true or false, got "
+                                   f"{shown(spec['cone_correction'])}")
+            out["cone_correction"] = spec["cone_correction"]
+        options = cls(**out)
+        if (options.friction == "contact" and options.cone == "pyramidal"
+                and options.cone_correction):
+            raise InvalidInput(f"{key}.cone = 'pyramidal' has no cone correction (its edges "
+                               f"mix the normal and friction rows): use cone = 'elliptic', "
+                               f"or set {key}.cone_correction = false for MuJoCo's "
+                               f"pyramidal contact as it is (it hops while sliding)")
+        return options
 
 
 @dataclass(frozen=True)

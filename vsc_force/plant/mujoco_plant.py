@@ -36,6 +36,10 @@ from .front import ContactDynamics, Plant
 from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+CONE_ITERATIONS = 8
+"""Most constraint solves per step of the elliptic cone's correction (MujocoPlant._correct)."""
+CONE_TOLERANCE = 1e-9
+"""Relative change of the correction T [m/s²] at which its solves stop."""
 
 ForceListener = Callable[[float, np.ndarray], None]
 """Called after every MuJoCo step as listener(t, F) with the world force F (3) [N] of the
@@ -88,6 +92,8 @@ class MujocoPlant:
                              positive=True)
         self.max_penetration = real(max_penetration, "max_penetration [m]", positive=True)
         self.explicit = self.options.friction == "explicit"
+        self._correct_cone = (not self.explicit and self.options.cone_correction
+                              and self.options.cone == "elliptic")
         self.world = build_world(robot, frame, self.surfaces, self.friction, self.options,
                                  self.timestep)
         self.model_check_error = None
@@ -267,6 +273,8 @@ class MujocoPlant:
             friction included (3) [N]).
         """
         normal, F = self._solve(t, tau, ids, J, np.zeros(3))
+        if self._correct_cone:
+            return self._correct(ids)
         S0 = float(np.sum(normal))
         if not direction.any() or S0 <= 0.0:
             return normal, F
@@ -274,6 +282,47 @@ class MujocoPlant:
         x = S0 / (1.0 - slope) if slope < 1.0 else S0
         normal, F = self._solve(t, tau, ids, J, x * direction)
         return normal, F + x * direction
+
+    def _correct(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """Re-solve with the elliptic cone's separating term out of the normal references.
+
+        MuJoCo's elliptic cone (its primal cost, ``mj_constraintUpdate``) classifies a
+        contact by the residuals jar = J q̈ − a_ref of its rows: N = μ_c jar_n and
+        T = ‖μ ⊙ jar_t‖; it is sliding ("middle zone") while jar_n < T, with the normal
+        force −D_m μ_c² (jar_n − T). So a sliding contact is held at J_n q̈ = a_ref,n + T,
+        not at a_ref,n: with a_ref,t = −b v_t, T ≈ μ b ‖v_t‖ pushes the tool away from the
+        surface, and it hops (docs/mujoco.md). Subtracting T from the normal reference
+        gives the force −D_m μ_c² (J_n q̈ − a_ref,n) and lifts off only where the normal
+        target is met (the complementarity of Coulomb's cone, not of its relaxation). T
+        depends on the solution, so the solves repeat with T from the last one until it
+        changes by less than ``CONE_TOLERANCE`` (at most ``CONE_ITERATIONS`` solves; the
+        friction rows keep MuJoCo's reference, so the friction opposes the slip).
+
+        Returns:
+            (normal force per surface (m) [N], world force of the robot on them (3) [N]).
+        """
+        mj, m, d = self._mj, self.world.model, self._data
+        rows = [(int(d.contact.efc_address[k]), int(d.contact.dim[k]), k)
+                for contacts in ids for k in contacts]
+        rows = [(s, n, k) for s, n, k in rows if s >= 0 and n > 1]
+        if not rows:
+            return self._forces(ids)
+        base = np.array(d.efc_aref)
+        jv = np.zeros(d.nefc)
+        shift = np.zeros(len(rows))
+        for _ in range(CONE_ITERATIONS):
+            mj.mj_mulJacVec(m, d, jv, d.qacc)
+            new = np.array([np.linalg.norm(d.contact.friction[k][:n - 1]
+                                           * (jv[s + 1:s + n] - base[s + 1:s + n]))
+                            for s, n, k in rows])
+            done = np.all(np.abs(new - shift) <= CONE_TOLERANCE * (1.0 + np.abs(new)))
+            if done:
+                break
+            shift = new
+            for (s, _, _), x in zip(rows, shift, strict=True):
+                d.efc_aref[s] = base[s] - x
+            mj.mj_fwdConstraint(m, d)
+        return self._forces(ids)
 
     def _step(self, tau: np.ndarray) -> None:
         """One MuJoCo step (semi-implicit Euler) with the torque held; records events."""

@@ -97,7 +97,8 @@ SCHEMA: dict[str, Any] = {
         "torque_limits": STRING_OR_NUMBERS, "joint_limits": STRING,
         "engine": STRING,
         "mujoco": {"timestep": NUMBER, "solref": NUMBERS, "solimp": NUMBERS, "cone": STRING,
-                   "impratio": NUMBER, "friction": STRING, "tool_radius": NUMBER},
+                   "impratio": NUMBER, "friction": STRING, "tool_radius": NUMBER,
+                   "cone_correction": BOOL},
         **_MODEL_KEYS,
     },
     "controller": {
