@@ -38,8 +38,8 @@ from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CONE_ITERATIONS = 8
 """Most constraint solves per step of the elliptic cone's correction (MujocoPlant._correct)."""
-CONE_TOLERANCE = 1e-9
-"""Relative change of the correction T [m/s²] at which its solves stop."""
+CONE_TOLERANCE = 1e-6
+"""The cone correction's solves stop when T [m/s²] changes by at most this times 1 + T."""
 
 ForceListener = Callable[[float, np.ndarray], None]
 """Called after every MuJoCo step as listener(t, F) with the world force F (3) [N] of the
@@ -141,6 +141,8 @@ class MujocoPlant:
         """
         self._mj.mj_resetData(self.world.model, self._data)
         self._present = np.ones(self.m, dtype=bool)
+        self._cone_shift: dict = {}  # the cone correction's T of the last step (_correct)
+        self._cone_trial: dict = {}
         self.events: list[ContactEvent] = []
         if q is not None:
             q = vector(q, "q", self.nq)
@@ -272,9 +274,9 @@ class MujocoPlant:
             (normal force per surface (m) [N], world force of the robot on the surfaces,
             friction included (3) [N]).
         """
-        normal, F = self._solve(t, tau, ids, J, np.zeros(3))
         if self._correct_cone:
-            return self._correct(ids)
+            return self._correct(t, tau, ids, J)
+        normal, F = self._solve(t, tau, ids, J, np.zeros(3))
         S0 = float(np.sum(normal))
         if not direction.any() or S0 <= 0.0:
             return normal, F
@@ -283,8 +285,8 @@ class MujocoPlant:
         normal, F = self._solve(t, tau, ids, J, x * direction)
         return normal, F + x * direction
 
-    def _correct(self, ids) -> tuple[np.ndarray, np.ndarray]:
-        """Re-solve with the elliptic cone's separating term out of the normal references.
+    def _correct(self, t: float, tau: np.ndarray, ids, J) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's solve with the elliptic cone's separating term out of the normal rows.
 
         MuJoCo's elliptic cone (its primal cost, ``mj_constraintUpdate``) classifies a
         contact by the residuals jar = J q̈ − a_ref of its rows: N = μ_c jar_n and
@@ -294,34 +296,54 @@ class MujocoPlant:
         surface, and it hops (docs/mujoco.md). Subtracting T from the normal reference
         gives the force −D_m μ_c² (J_n q̈ − a_ref,n) and lifts off only where the normal
         target is met (the complementarity of Coulomb's cone, not of its relaxation). T
-        depends on the solution, so the solves repeat with T from the last one until it
-        changes by less than ``CONE_TOLERANCE`` (at most ``CONE_ITERATIONS`` solves; the
-        friction rows keep MuJoCo's reference, so the friction opposes the slip).
+        depends on the solution, T = g(T): the solve starts from the last step's T (per
+        surface and contact) and takes secant steps on g(T) − T until the T MuJoCo's
+        solution gives differs from the one it was solved with by at most
+        ``CONE_TOLERANCE`` (1 + T) (at most ``CONE_ITERATIONS`` solves). The friction rows keep
+        MuJoCo's reference, so the friction opposes the slip.
 
         Returns:
-            (normal force per surface (m) [N], world force of the robot on them (3) [N]).
+            (normal force per surface (m) [N], world force of the robot on them (3) [N]);
+            the T found is kept in ``_cone_trial`` for :meth:`_step` to keep.
         """
         mj, m, d = self._mj, self.world.model, self._data
-        rows = [(int(d.contact.efc_address[k]), int(d.contact.dim[k]), k)
-                for contacts in ids for k in contacts]
-        rows = [(s, n, k) for s, n, k in rows if s >= 0 and n > 1]
-        if not rows:
-            return self._forces(ids)
+        rows = [(int(d.contact.efc_address[k]), int(d.contact.dim[k]), k, (i, j))
+                for i, contacts in enumerate(ids) for j, k in enumerate(contacts)]
+        rows = [row for row in rows if row[0] >= 0 and row[1] > 1]
         base = np.array(d.efc_aref)
+        shift = np.array([self._cone_shift.get(key, 0.0) for *_, key in rows])
+
+        def apply(x):
+            for (s, *_), xi in zip(rows, x, strict=True):
+                d.efc_aref[s] = base[s] - xi
+
+        apply(shift)
+        self._solve(t, tau, ids, J, np.zeros(3))
         jv = np.zeros(d.nefc)
-        shift = np.zeros(len(rows))
-        for _ in range(CONE_ITERATIONS):
-            mj.mj_mulJacVec(m, d, jv, d.qacc)
-            new = np.array([np.linalg.norm(d.contact.friction[k][:n - 1]
-                                           * (jv[s + 1:s + n] - base[s + 1:s + n]))
-                            for s, n, k in rows])
-            done = np.all(np.abs(new - shift) <= CONE_TOLERANCE * (1.0 + np.abs(new)))
-            if done:
+        last = None  # (T, its residual g(T) - T) of the solve before
+        for _ in range(CONE_ITERATIONS - 1):
+            if not rows:
                 break
-            shift = new
-            for (s, _, _), x in zip(rows, shift, strict=True):
-                d.efc_aref[s] = base[s] - x
+            mj.mj_mulJacVec(m, d, jv, d.qacc)
+            found = np.array([np.linalg.norm(d.contact.friction[k][:n - 1]
+                                             * (jv[s + 1:s + n] - base[s + 1:s + n]))
+                              for s, n, k, _ in rows])
+            residual = found - shift
+            if np.all(np.abs(residual) <= CONE_TOLERANCE * (1.0 + found)):
+                shift = found
+                break
+            # T = g(T) by secant steps (g is affine while the contacts keep their zones):
+            # the first step is the plain iteration T <- g(T).
+            step = residual.copy()
+            if last is not None:
+                slope = residual - last[1]
+                ok = np.abs(slope) > 1e-12 * (1.0 + np.abs(residual))
+                step[ok] = -residual[ok] * (shift[ok] - last[0][ok]) / slope[ok]
+            last = (shift, residual)
+            shift = np.maximum(shift + step, 0.0)
+            apply(shift)
             mj.mj_fwdConstraint(m, d)
+        self._cone_trial = {key: x for (*_, key), x in zip(rows, shift, strict=True)}
         return self._forces(ids)
 
     def _step(self, tau: np.ndarray) -> None:
@@ -333,6 +355,7 @@ class MujocoPlant:
         self._restore_bias(present, ids)
         J, direction = self._direction(present, normals)
         F = self._accelerate(t, tau, ids, J, direction)[1]
+        self._cone_shift = self._cone_trial
         mj.mj_Euler(m, d)
         if self.force_listener is not None:
             self.force_listener(t, F)
