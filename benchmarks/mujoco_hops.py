@@ -97,10 +97,34 @@ POINT_MASS = """<mujoco><option timestep="0.0003125" cone="{cone}"/><worldbody>
 solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2"/></contact></mujoco>"""
 
 
-def run_point_mass(cone: str, duration: float) -> dict:
+def corrected_step(mujoco, m, d, iterations: int = 20) -> None:
+    """``mj_step`` (Euler) with the elliptic cone's separating term out of the normal rows.
+
+    An independent, plain fixed-point version of ``MujocoPlant._correct``: each contact's
+    normal reference is lowered by T = ‖μ ⊙ (J_t q̈ − a_ref,t)‖ of the last solve.
+    """
+    mujoco.mj_step1(m, d)
+    base = np.array(d.efc_aref)
+    mujoco.mj_fwdActuation(m, d)
+    mujoco.mj_fwdAcceleration(m, d)
+    mujoco.mj_fwdConstraint(m, d)
+    jv = np.zeros(d.nefc)
+    for _ in range(iterations):
+        mujoco.mj_mulJacVec(m, d, jv, d.qacc)
+        for c in range(d.ncon):
+            s, n = int(d.contact.efc_address[c]), int(d.contact.dim[c])
+            if s >= 0 and n > 1:
+                d.efc_aref[s] = base[s] - np.linalg.norm(
+                    d.contact.friction[c][:n - 1] * (jv[s + 1:s + n] - base[s + 1:s + n]))
+        mujoco.mj_fwdConstraint(m, d)
+    mujoco.mj_Euler(m, d)
+
+
+def run_point_mass(cone: str, duration: float, corrected: bool = False) -> dict:
     """A bare MJCF point mass sliding on a floor, without the robot or the project's code.
 
-    10 kg, 300 N down (gravity included), 80 N along, μ = 0.2, the plant's solref/solimp.
+    10 kg, 300 N down (gravity included), 80 N along, μ = 0.2, the plant's solref/solimp;
+    ``corrected``: each step is :func:`corrected_step` (elliptic cone).
     """
     import mujoco
 
@@ -110,7 +134,10 @@ def run_point_mass(cone: str, duration: float) -> dict:
     f6, forces = np.zeros(6), []
     for _ in range(round(duration / m.opt.timestep)):
         d.qfrc_applied[:] = [80.0, -300.0 + 10.0 * 9.81]
-        mujoco.mj_step(m, d)
+        if corrected:
+            corrected_step(mujoco, m, d)
+        else:
+            mujoco.mj_step(m, d)
         F = np.zeros(3)
         for c in range(d.ncon):
             mujoco.mj_contactForce(m, d, c, f6)
@@ -178,6 +205,8 @@ def main() -> None:
     for cone in ("pyramidal", "elliptic"):
         rows.append((f"bare MJCF point mass, {cone} (no robot)", run_point_mass(
             cone, args.duration)))
+    rows.append(("bare MJCF point mass, elliptic, corrected (no robot)", run_point_mass(
+        "elliptic", args.duration, corrected=True)))
     for label, r in rows:
         print(f"| {label} | {100 * r['hop_fraction']:.1f} % | {r['mean']:.2f} | "
               f"{r['max']:.1f} | {r['std']:.2f} | {r['friction_ratio']:.3f} | "

@@ -79,6 +79,23 @@ def test_a_smaller_timestep_does_not_cure_the_hops(ums2):
     assert np.mean(fn < 1.0) > 0.5
 
 
+def test_sticking_contact_reads_the_applied_force(ums2):
+    """30 N into the wall and 3 N along it (inside the cone, μ = 0.2): the corrected cone
+    holds the tool still and reads the applied force (the correction acts in stick too, it
+    shifts the soft contact's depth by nanometres, not its force)."""
+    F = 30.0 * N + 3.0 * T_HAT
+    t = ums2.terms(np.zeros(2), np.zeros(2), "tool")
+    tau = t.g + t.J.T @ F
+    plant = MujocoPlant(ums2, "tool", [WALL], 0.2,
+                        options=MujocoOptions(friction="contact"), check_at=np.zeros(2))
+    q, v = np.zeros(2), np.zeros(2)
+    for k in range(80):
+        q, v = plant.advance(k * TS, q, v, tau, TS, 4)
+    dyn = plant.dynamics(80 * TS, q, v, tau)
+    assert np.allclose(dyn.F, F, atol=3e-3) and np.abs(v).max() < 1e-5
+    assert 0.0 < plant.penetration(q)[0] < 1e-6 and plant.events == []
+
+
 def test_cone_correction_options():
     assert MujocoOptions().cone == "elliptic" and MujocoOptions().cone_correction
     with pytest.raises(VscForceError, match="cone = 'pyramidal' has no cone correction"):

@@ -8,9 +8,11 @@ disturbance enters as ``qfrc_applied = τ - f̄(t)``. With ``friction = "explici
 MuJoCo contact is frictionless and the scenario's Coulomb law is applied at the contact
 point as the joint force -Jᵀ F_t with F_t = μ Σ f_n t̂, solved consistently with the
 normal forces f_n it causes (``forces.interaction_matrix``'s law); with ``"contact"``
-MuJoCo's own friction
-acts. The force F is the force of the robot on the environment in the world frame
-(``mj_contactForce`` rotated out of the contact frame). See ``docs/mujoco.md``.
+MuJoCo's own friction acts, by default on the elliptic cone with the separating term of its
+convex cone taken out of each sliding contact's normal reference (``cone_correction``,
+:meth:`MujocoPlant._correct`), so that the contact does not hop. The force F is the
+force of the robot on the environment in the world frame (``mj_contactForce`` rotated out
+of the contact frame). See ``docs/mujoco.md``.
 """
 
 from __future__ import annotations
