@@ -9,7 +9,8 @@ f_n = F·n̂; the table gives the fraction of steps with f_n < 1 N ("hops"), the
 max and standard deviation of f_n, and the mean friction ratio |F_t| / f_n, for each
 friction mode and cone, beside the rigid plant at the same samples. ``--timesteps``
 prints instead the hop statistics against MuJoCo's timestep (elliptic cone, as MuJoCo has
-it and with the cone correction), with the reading a 500 Hz first-order sensor filter fed
+it and with the cone correction), with the mean time between hops, the reading a 500 Hz
+first-order sensor filter fed
 by every step gives at the sample instants (its mean and standard deviation over the last
 two thirds of the run) and MuJoCo's wall time per 1.25 ms sample.
 """
@@ -72,8 +73,21 @@ def run_mujoco(robot: Robot, options: MujocoOptions, duration: float,
     out = stats(np.array(steps))
     late = np.array(readings[len(readings) // 3:])
     out.update(speed=float(v[0]), reading_mean=float(late.mean()),
-               reading_std=float(late.std()), cost_us=cost)
+               reading_std=float(late.std()), cost_us=cost,
+               hop_period=hop_period(np.array(steps) @ n, plant.timestep))
     return out
+
+
+def hop_period(fn: np.ndarray, h: float) -> float:
+    """Mean time between hops [s]; NaN without hops.
+
+    The time between the starts of the contact runs (f_n > 1 N) in the last two thirds of
+    the steps.
+    """
+    on = np.flatnonzero(fn > 1.0)
+    starts = on[np.r_[True, np.diff(on) > 1]] if on.size else on
+    starts = starts[starts > len(fn) // 3]
+    return float(np.diff(starts).mean() * h) if len(starts) > 1 else float("nan")
 
 
 def run_rigid(robot: Robot, duration: float) -> dict:
@@ -169,8 +183,9 @@ TIMESTEPS = (TS / 4, TS / 10, TS / 20, TS / 40, TS / 80)  # 312.5 µs ... 15.6 �
 def timestep_table(robot: Robot, duration: float) -> None:
     """Print the hop statistics against MuJoCo's timestep (elliptic cone)."""
     print("| timestep [µs] | solref τ_c [s] | cone correction | steps with f_n < 1 N | "
-          "max/mean f_n | reading at the samples: mean, std [N] | µs per sample |")
-    print("|---|---|---|---|---|---|---|")
+          "max/mean f_n | hop period [ms] | reading at the samples: mean, std [N] | "
+          "µs per sample |")
+    print("|---|---|---|---|---|---|---|---|")
     for h in TIMESTEPS:
         for tc, corrected in ((0.002, False), (2.0 * h, False), (0.002, True)):
             if corrected and h < TS / 20:
@@ -180,6 +195,7 @@ def timestep_table(robot: Robot, duration: float) -> None:
                                                 cone_correction=corrected), duration)
             print(f"| {1e6 * h:.2f} | {tc:.3g} | {'yes' if corrected else 'no'} | "
                   f"{100 * r['hop_fraction']:.1f} % | {r['max'] / r['mean']:.1f} | "
+                  f"{1e3 * r['hop_period']:.2f} | "
                   f"{r['reading_mean']:.2f}, {r['reading_std']:.2f} | {r['cost_us']:.0f} |",
                   flush=True)
 
