@@ -246,7 +246,11 @@ def test_short_closed_loop_agrees_with_the_rigid_plant(tmp_path):
 # kinova_plane too: its lift-offs were MuJoCo's J̇ v omission. The [approach] scenarios
 # have MuJoCo runs of their own (tests/scenarios/test_approach_runs.py).
 BUILTINS = [n for n in builtin_names() if not n.endswith("_approach")]
-_ON_MUJOCO = {"rigid": [], "mujoco": ['plant.contact={kind="rigid"}']}  # MuJoCo's own contact
+# MuJoCo has its own stiff contact: a scenario's compliant [plant.contact] (the realistic
+# ones' light walls) is replaced by the rigid contact on both engines, so that they are
+# compared on the same world.
+_RIGID = ['plant.contact={kind="rigid"}']
+_ON_MUJOCO = {"rigid": _RIGID, "mujoco": _RIGID}
 
 
 @pytest.mark.slow
