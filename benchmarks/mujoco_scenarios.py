@@ -5,7 +5,8 @@
 
 Prints one markdown row per (scenario, controller): max |e_p| [mm], rms e_f [N], lift-offs,
 max penetration [mm] on each engine, and whether the MuJoCo run meets the acceptance of
-issue 12 (max |e_p| within 10 %, rms e_f within 25 % or 0.05 N, no contact lost).
+issue 12 (max |e_p| within 10 %, rms e_f within 25 % or 0.05 N, no contact lost). Both
+engines run the rigid contact (a scenario's compliant ``[plant.contact]`` is replaced).
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ from vsc_force.scenarios.simulation import simulate
 
 def run(name: str, kind: str, engine: str, friction: str) -> dict:
     """Summary numbers of one run (or the error that stopped it)."""
-    overrides = [f"controller.kind={kind}", f"plant.engine={engine}"]
+    # MuJoCo's contact is its own (plant.mujoco.solref): a compliant wall is not mapped, so
+    # both engines run the rigid contact (the realistic scenarios' light walls replaced).
+    overrides = [f"controller.kind={kind}", f"plant.engine={engine}",
+                 'plant.contact={kind="rigid"}']
     if engine == "mujoco":
-        # MuJoCo's contact is its own (plant.mujoco.solref): a compliant wall is not mapped.
-        overrides += [f"plant.mujoco.friction={friction}", 'plant.contact={kind="rigid"}']
+        overrides += [f"plant.mujoco.friction={friction}"]
     try:
         result = simulate(build_experiment(Scenario.load(name, overrides)), analyse=False)
     except VscForceError as err:
