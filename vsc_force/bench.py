@@ -22,7 +22,10 @@ is the median of the per-round ratios of two quantities timed in the same round:
 - ``rtf``: simulated seconds per wall second of the robot's scenario run (``simulate``
   without the viewer and without the a-priori analysis), over its whole duration or its
   first ``rtf_duration`` seconds; ``loop_ratio`` = wall time per simulated sample of
-  that run ÷ (step_us + plant_us), the closed loop's cost beyond its two parts.
+  that run ÷ (step_us + plant_us), the closed loop's cost beyond its two parts. Each of
+  the ``rtf_repeats`` runs is made in a timing round, right after that round's timers,
+  and ``loop_ratio`` is the median of the rounds' own ratios (like ``ratio``: a drift of
+  the machine's speed between rounds cancels).
 
 Robots: the arms run their built-in scenarios (``ums2_paper``, ``ur5_sphere``,
 ``panda_tilted_plane``, ``kinova_plane``); ``chainN`` is a generated serial chain of N
@@ -335,30 +338,34 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
         for name, (run, _) in runs[c.robot].items():
             counts[c.robot, name] = _calibrate(run, block)
             run(counts[c.robot, name])
-    for r in range(repeats if timers else 0):
-        for c in live:
-            for name, (run, _) in runs[c.robot].items():
-                n = counts[c.robot, name]
-                samples.setdefault((c.robot, name), []).append(run(n) / n * 1e6)
-        if progress is not None:
-            progress(f"round {r + 1}/{repeats}")
-    rtf: dict[str, list[float]] = {c.robot: [] for c in live}
+    rtf: dict[str, list[tuple[float, float, int]]] = {c.robot: [] for c in live}
     rtf_note: dict[str, str] = {}
-    for r in range(rtf_repeats):
+
+    def real_time(c: Case, r: int) -> None:
+        """One real-time-factor run of case c in round r: (rtf, µs per sample, r)."""
+        if c.robot in rtf_note:
+            return
+        ex = c.experiment
+        duration = _rtf_duration(ex, rtf_duration)
+        try:
+            result = simulate(ex, duration=duration, analyse=False)
+        except VscForceError as err:
+            rtf_note[c.robot] = f"rtf run failed: {' '.join(str(err).split())[:120]}"
+            return
+        wall = result.info["wall_time"]
+        rtf[c.robot].append((duration / wall, 1e6 * wall / len(result.arrays["t"]), r))
+
+    rounds = repeats if timers else 0
+    for r in range(max(rounds, rtf_repeats)):
         for c in live:
-            if c.robot in rtf_note:
-                continue
-            ex = c.experiment
-            duration = _rtf_duration(ex, rtf_duration)
-            try:
-                result = simulate(ex, duration=duration, analyse=False)
-            except VscForceError as err:
-                rtf_note[c.robot] = f"rtf run failed: {' '.join(str(err).split())[:120]}"
-                continue
-            wall = result.info["wall_time"]
-            rtf[c.robot].append((duration / wall, 1e6 * wall / len(result.arrays["t"])))
+            if r < rounds:
+                for name, (run, _) in runs[c.robot].items():
+                    n = counts[c.robot, name]
+                    samples.setdefault((c.robot, name), []).append(run(n) / n * 1e6)
+            if r < rtf_repeats:
+                real_time(c, r)
         if progress is not None:
-            progress(f"real-time factor round {r + 1}/{rtf_repeats}")
+            progress(f"round {r + 1}/{max(rounds, rtf_repeats)}")
     return [_row(c, samples, rtf, rtf_note, repeats, rtf_duration) for c in cases]
 
 
@@ -399,8 +406,9 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
         "ratio": ratio("step", "floor", key="ratio"),
         "plant_us": med["plant"],
         "plant_ratio": ratio("plant", "aba", aba_calls, key="plant_ratio"),
-        "rtf": statistics.median(x for x, _ in rtf[c.robot]) if rtf.get(c.robot) else None,
-        **_loop(rtf.get(c.robot), med["step"], med["plant"]),
+        "rtf": statistics.median(x for x, _, _ in rtf[c.robot]) if rtf.get(c.robot) else None,
+        **_loop(rtf.get(c.robot), samples.get((c.robot, "step")),
+                samples.get((c.robot, "plant"))),
         "floor_min_us": med["floor_min"],
         "ratio_min": ratio("step", "floor_min", key="ratio_min"),
         "step_numpy_us": med["step_numpy"], "aba_us": med["aba"],
@@ -413,17 +421,19 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
     }
 
 
-def _loop(runs, step_us: float | None, plant_us: float | None) -> dict:
+def _loop(runs, step: Sequence[float] | None, plant: Sequence[float] | None) -> dict:
     """The closed loop's cost beyond the controller step and the plant sample.
 
-    ``loop_us``: wall time per simulated sample [µs]; ``loop_ratio`` = loop_us /
-    (step_us + plant_us) [-] (1: nothing beyond them).
+    ``loop_us``: wall time per simulated sample [µs] (median of the runs); ``loop_ratio``
+    = loop_us / (step_us + plant_us) [-] (1: nothing beyond them), the median of each
+    run's ratio to its own round's step and plant medians (``runs``: (rtf, µs, round)).
     """
     if not runs:
         return {"loop_us": None, "loop_ratio": None}
-    loop_us = statistics.median(x for _, x in runs)
-    known = step_us is not None and plant_us is not None
-    return {"loop_us": loop_us, "loop_ratio": loop_us / (step_us + plant_us) if known else None}
+    loop_us = statistics.median(x for _, x, _ in runs)
+    paired = [x / (step[r] + plant[r]) for _, x, r in runs
+              if step is not None and plant is not None and r < min(len(step), len(plant))]
+    return {"loop_us": loop_us, "loop_ratio": statistics.median(paired) if paired else None}
 
 
 def chain_fit(rows: Sequence[dict]) -> dict:
