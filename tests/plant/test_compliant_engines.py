@@ -52,6 +52,13 @@ def _same_dynamics(fast, slow, t, q, v, tau):
         assert _close(getattr(f, name), getattr(s, name)), (name, getattr(f, name),
                                                            getattr(s, name))
     assert np.array_equal(f.active, s.active)
+    # The loop's unchecked reading (sample) gives the same F, Φ, λ and pushing set.
+    for plant, full in ((fast, f), (slow, s)):
+        got = plant.sample(t, np.asarray(q, float), np.asarray(v, float),
+                           np.asarray(tau, float))
+        for name in ("F", "phi", "lam"):
+            assert _close(getattr(got, name), getattr(full, name)), name
+        assert np.array_equal(np.asarray(got.active, bool), full.active)
     return s
 
 

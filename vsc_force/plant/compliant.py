@@ -24,6 +24,13 @@ from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from .front import ContactDynamics, Plant
 
 CONTACT_KINDS = ("rigid", "compliant")
+
+
+def _plain(x, n: int) -> bool:
+    """Whether x is already a contiguous float64 vector of n entries."""
+    return (type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1
+            and x.size == n and x.flags.c_contiguous)
+
 CONTACT_KEYS = {"rigid": (), "compliant": ("stiffness", "damping")}
 
 
@@ -140,8 +147,23 @@ class CompliantPlant:
         out = self._engine.dynamics(t, q, v, tau)
         return out if T is None else replace(out, f=T @ out.F)
 
+    def sample(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray):
+        """F, Φ, λ and the pushing set of :meth:`dynamics` at a state the plant returned.
+
+        The closed loop's reading at each sample (``simulate``, ``advance_sampling``): no
+        input checks (q, v come from :meth:`advance`, τ from the controller) and the
+        arrays may be the engine's buffers, valid until the plant's next call.
+
+        Raises:
+            SimulationDiverged: The dynamics are not finite at this state.
+        """
+        return self._engine.sample(t, q, v, tau)
+
     def _inputs(self, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nq, nv = self.nq, self.nv
+        if (_plain(q, nq) and _plain(v, nv) and _plain(tau, nv)
+                and np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(tau).all()):
+            return q, v, tau  # the loop's own arrays: nothing to convert
         return (np.ascontiguousarray(vector(q, f"q (nq = {nq})", nq)),
                 np.ascontiguousarray(vector(v, f"v (nv = {nv})", nv)),
                 np.ascontiguousarray(vector(tau, f"tau (nv = {nv})", nv)))

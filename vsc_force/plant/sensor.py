@@ -205,10 +205,11 @@ def advance_sampling(plant, sensor: ForceSensor | None, t: float, q: np.ndarray,
     if hasattr(plant, "force_listener"):  # MuJoCo: the force of each of its own steps
         return _advance_listening(plant, sensor, t, q, v, tau, dt, substeps)
     h = dt / substeps
-    sensor.start_interval(plant.dynamics(t, q, v, tau).F)
+    forces = getattr(plant, "sample", None) or plant.dynamics  # unchecked where it can
+    sensor.start_interval(forces(t, q, v, tau).F)
     for j in range(substeps):
         q, v = plant.advance(t + j * h, q, v, tau, h, 1)
-        sensor.substep(plant.dynamics(t + (j + 1) * h, q, v, tau).F, h)
+        sensor.substep(forces(t + (j + 1) * h, q, v, tau).F, h)
     return q, v
 
 

@@ -23,7 +23,7 @@ from ...model.disturbances import Disturbance
 from ...model.robot import LWA
 from ...model.surfaces import SurfaceStack
 from ..contact_geometry import ContactGeometry, tangential_velocity
-from ..parameters import ContactDynamics
+from ..parameters import ContactDynamics, SampleForces
 from .base import FAILURES, WORLD, failed
 
 Record = Callable[[float, np.ndarray], None]
@@ -134,6 +134,10 @@ class CompliantReference:
                                phi_dot=c.D @ c.pdot, phi_ddot=c.D @ acc + c.kappa,
                                active=c.lam > 0.0, residual=np.zeros(len(c.phi)))
 
+    def sample(self, t: float, q, v, tau) -> ContactDynamics:
+        """:meth:`dynamics` (the loop's reading; the numpy engine has no cheaper form)."""
+        return self.dynamics(t, q, v, tau)
+
     def advance(self, t, q, v, tau, dt, substeps, active, record: Record):
         """RK4 over [t, t + dt] in ``substeps`` steps; ``record`` after each substep.
 
@@ -206,6 +210,20 @@ class CompliantCompiled:
                                phi=K.phi.copy(), phi_dot=o["phi_dot"].copy(),
                                phi_ddot=o["phi_ddot"].copy(), active=lam > 0.0,
                                residual=np.zeros(len(lam)))
+
+    def sample(self, t: float, q, v, tau) -> SampleForces:
+        """F, Φ, λ and the pushing set at a state the plant returned: the kernel's buffers.
+
+        What :meth:`dynamics` gives of them, without its copies (valid until the next call).
+        """
+        w, K = self.world, self.kernel
+        pin.aba(w.model, self._data, q, v, w.tau_eff(t, tau), WORLD)
+        pin.computeMinverse(w.model, self._data)
+        code = self._cs.evaluate(K.ptrs, self.cw, v)
+        if code:
+            self._raise(code, t, q, v)
+        lam = K.outputs["lam"]
+        return SampleForces(K.outputs["F"], K.phi, lam, lam > 0.0)
 
     def advance(self, t, q, v, tau, dt, substeps, active, record: Record):
         """RK4 over [t, t + dt]; ``record`` when the penetrated set changed and at the end.
