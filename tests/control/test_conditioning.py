@@ -117,3 +117,23 @@ def test_check_reports_remark_8_with_a_sensor():
     assert any("torque noise" in n for n in report.notes)
     high = build_experiment(Scenario.load("ums2_paper", [*sc, "controller.Kf=2.0"])).check()
     assert any("controller.Kf" in w and "Remark 8" in w for w in high.warnings)
+
+
+def test_a_bad_reading_is_named_and_changes_nothing(ums2):
+    """The loop's stage (one compiled call before and after the step on the compiled path):
+    a reading of the wrong size or type is refused with the reading named, and the
+    stage's counts and ∫e_f are as before."""
+    from vsc_force.exceptions import InvalidInput
+    from vsc_force.scenarios.realism import build_realism
+
+    stage = build_realism(ums2).stage
+    stage.reset()
+    q, v = ums2.q0, ums2.v0
+    stage.step(0.0, q, v, np.array([30.0]))
+    before = (stage.samples, stage.clamped, stage.controller.integral.tolist())
+    for bad in (np.array([1.0, 2.0]), [1.0, 2.0], "x"):
+        with pytest.raises(InvalidInput, match="force reading"):
+            stage.step(0.00125, q, v, bad)
+        assert (stage.samples, stage.clamped, stage.controller.integral.tolist()) == before
+    assert stage.step(0.00125, q, v, [30.0]).shape == (ums2.robot.nv,)  # a list is fine
+    assert stage.samples == before[0] + 1

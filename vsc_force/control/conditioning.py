@@ -176,7 +176,7 @@ class ConditionedController:
         self._before = self._w[at["before"]:at["before"] + m]
         self._guarded = spec.integral_limit is not None or spec.conditional_integration
         # One compiled call before and one after the compiled controller's step: the stage
-        # of the loop's every sample (docs/performance.md). Else the same kernels in Python.
+        # of the loop's every sample (docs/campaigns.md). Else the same kernels in Python.
         fast = getattr(controller, "_fast", None)
         self._fused = None
         if fast is not None and self.damping is None and ck_ready():
@@ -209,8 +209,12 @@ class ConditionedController:
         return self._fc.copy() if self._seen else None
 
     def _reading(self, f) -> np.ndarray:
-        f = np.ascontiguousarray(f, dtype=float).reshape(-1)
+        """The reading as a contiguous float vector of m entries (NaN passes: an outlier)."""
         m = int(self._w[ck.C_M])
+        try:
+            f = np.ascontiguousarray(f, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise InvalidInput(f"force reading: expected {m} number(s), got {f!r}") from None
         if f.size != m:
             raise InvalidInput(f"force reading: expected m = {m} values, got {f.size}")
         return f
@@ -227,9 +231,11 @@ class ConditionedController:
         if integral is None:
             return self.act(t, q, v, self.condition(f))
         try:
-            ck.condition_saving(f, integral, self._w)
+            code = ck.condition_saving(f, integral, self._w)
         except TypeError:  # not a float64 vector: convert (or name the bad reading)
-            ck.condition_saving(self._reading(f), integral, self._w)
+            code = ck.condition_saving(self._reading(f), integral, self._w)
+        if code:  # not m entries: nothing changed
+            self._reading(f)
         self._seen = True
         tau = self.controller.step(t, q, v, self._fc)
         ck.guard(tau, self._before, integral, self._w)
