@@ -38,7 +38,9 @@ def run_kind(name: str, kind: str, engine: str, duration: float | None):
 def assert_no_divergence(s, res, bound):
     assert res.t[-1] == pytest.approx(s["duration"])
     assert s["max_abs_position_error"] < bound + float(np.max(np.abs(res.e_p[0])))
-    assert s["min_force"] > -1e-9 or s["contact_lost"]
+    # The true force never pulls (the reading may: the realistic sensor's spikes and noise,
+    # summary's min_force, reach -480 N on panda_realistic).
+    assert float(np.min(res.arrays["f_true"])) > -1e-9 or s["contact_lost"]
 
 
 # CI: the baselines on MuJoCo (the rigid engine runs every kind in test_baselines.py
