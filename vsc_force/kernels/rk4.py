@@ -114,26 +114,18 @@ def rk4_step(fw, iw, s, a):
     h2 = 0.5 * h
     dq = ps.seg(fw, iw, O_DQ, nv)
     v2, v3, v4 = ps.seg(fw, iw, O_V2, nv), ps.seg(fw, iw, O_V3, nv), ps.seg(fw, iw, O_V4, nv)
-    if s == 0:
+    if s < 3:
+        # Stages 0, 1, 2: v_{s+2} = v + c q̈_s and the next stage's q = q ⊕ c v_{s+1},
+        # c = h/2, h/2, h; then the torque at the next stage's time (stages 1 and 2 share it).
+        c = h if s == 2 else h2
+        v_in, v_out = (v, v2, v3)[s], (v2, v3, v4)[s]
         for j in range(nv):
-            v2[j] = v[j] + h2 * a[j]
-            dq[j] = h2 * v[j]
+            v_out[j] = v[j] + c * a[j]
+            dq[j] = c * v_in[j]
         integrate(fw, iw, q, dq, qb)
-        ps.copy(v2, vb, nv)
-        tau_eff(fw, iw, tk + h2, tb)
-    elif s == 1:
-        for j in range(nv):
-            v3[j] = v[j] + h2 * a[j]
-            dq[j] = h2 * v2[j]
-        integrate(fw, iw, q, dq, qb)
-        ps.copy(v3, vb, nv)
-    elif s == 2:
-        for j in range(nv):
-            v4[j] = v[j] + h * a[j]
-            dq[j] = h * v3[j]
-        integrate(fw, iw, q, dq, qb)
-        ps.copy(v4, vb, nv)
-        tau_eff(fw, iw, tk + h, tb)
+        ps.copy(v_out, vb, nv)
+        if s != 1:
+            tau_eff(fw, iw, tk + c, tb)
     else:
         h6 = h / 6.0
         qn, vn = ps.seg(fw, iw, O_QN, nq), ps.seg(fw, iw, O_VN, nv)
