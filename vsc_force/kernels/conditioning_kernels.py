@@ -27,17 +27,16 @@ C_RANGE, C_ILIM, C_COND, C_TLIM = 4, 5, 6, 7   # flags: range, ∫ limit, cond. 
 C_INSIDE, C_Y = 8, 9                           # flags: a last inside reading, filter state
 C_CLAMPED, C_HELD, C_SAT, C_SAMPLES = 11, 12, 13, 14  # counts
 C_HEADER = 16
-# Segment offsets (m or nv floats each, in this order).
+# The segments after the header: m floats each, the last (the torque limits) nv; segment
+# S starts at C_HEADER + S m (the kernels and offsets() both use this rule).
 SEGMENTS = ("lo", "hi", "inside", "run", "y", "fc", "before", "ilim", "tlim")
+S_LO, S_HI, S_INSIDE, S_RUN, S_Y, S_FC, S_BEFORE, S_ILIM, S_TLIM = range(len(SEGMENTS))
 
 
 def offsets(m: int, nv: int) -> dict[str, int]:
     """Offset of each segment of the work vector for m constraints and nv joints."""
-    out, at = {}, C_HEADER
-    for name in SEGMENTS:
-        out[name] = at
-        at += nv if name == "tlim" else m
-    out["end"] = at
+    out = {name: C_HEADER + i * m for i, name in enumerate(SEGMENTS)}
+    out["end"] = out["tlim"] + nv
     return out
 
 
@@ -85,8 +84,8 @@ def condition(f, w):
     if f.size != m:
         return 1
     o = C_HEADER
-    lo, hi, inside, run = o, o + m, o + 2 * m, o + 3 * m
-    y, fc = o + 4 * m, o + 5 * m
+    lo, hi, inside, run = o + S_LO * m, o + S_HI * m, o + S_INSIDE * m, o + S_RUN * m
+    y, fc = o + S_Y * m, o + S_FC * m
     for i in range(m):
         w[fc + i] = f[i]
     if w[C_RANGE] != 0.0:
@@ -136,7 +135,7 @@ def condition_saving(f, integral, w):
     """:func:`condition`, and ∫e_f (m) copied to the ``before`` segment for :func:`guard`."""
     code = condition(f, w)
     m = int(w[C_M])
-    before = C_HEADER + 6 * m
+    before = C_HEADER + S_BEFORE * m
     for i in range(m):
         w[before + i] = integral[i]
     return code
@@ -154,8 +153,8 @@ def guard(tau, before, integral, w):
         Bit 0: the torque saturated; bit 1: ∫e_f was changed.
     """
     m, nv = int(w[C_M]), int(w[C_NV])
-    ilim = C_HEADER + 7 * m
-    tlim = C_HEADER + 8 * m
+    ilim = C_HEADER + S_ILIM * m
+    tlim = C_HEADER + S_TLIM * m
     w[C_SAMPLES] += 1.0
     saturated = False
     if w[C_TLIM] != 0.0:

@@ -25,12 +25,6 @@ from .front import ContactDynamics, Plant
 
 CONTACT_KINDS = ("rigid", "compliant")
 
-
-def _plain(x, n: int) -> bool:
-    """Whether x is already a contiguous float64 vector of n entries."""
-    return (type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1
-            and x.size == n and x.flags.c_contiguous)
-
 CONTACT_KEYS = {"rigid": (), "compliant": ("stiffness", "damping")}
 
 
@@ -161,9 +155,6 @@ class CompliantPlant:
 
     def _inputs(self, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nq, nv = self.nq, self.nv
-        if (_plain(q, nq) and _plain(v, nv) and _plain(tau, nv)
-                and np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(tau).all()):
-            return q, v, tau  # the loop's own arrays: nothing to convert
         return (np.ascontiguousarray(vector(q, f"q (nq = {nq})", nq)),
                 np.ascontiguousarray(vector(v, f"v (nv = {nv})", nv)),
                 np.ascontiguousarray(vector(tau, f"tau (nv = {nv})", nv)))

@@ -54,10 +54,7 @@ class Realism:
         """
         if not clipped:
             tau, _ = saturate(tau, self.torque_limits)
-        if self.sensor is None:
-            q, v = plant.advance(t, q, v, tau, dt, substeps)
-        else:
-            q, v = advance_sampling(plant, self.sensor, t, q, v, tau, dt, substeps)
+        q, v = advance_sampling(plant, self.sensor, t, q, v, tau, dt, substeps)
         return self.joint_limits.apply(t + dt, q, v, plant)
 
     def summary(self) -> dict:

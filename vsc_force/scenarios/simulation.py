@@ -103,13 +103,15 @@ def _divergence_hint(experiment: Experiment) -> str:
 
 
 def _reader(experiment: Experiment, realism, model, data, frame_id: int):
-    """The compiled reading of this run (:class:`loop_kernels.Reading`), or None.
+    """The compiled reading of this run and the contact joint's placement it reads.
 
-    None without numba, or when an estimated surface has no compiled form, or the
-    contact joint's placement is not an eigenpy view (then the loop forms p, D̂ and T with
-    Pinocchio and numpy).
+    Returns:
+        (:class:`loop_kernels.Reading`, the joint's ``data.oMi`` entry), or None without
+        the compiled loop kernels, when an estimated surface has no compiled form, or when
+        the placement is not an eigenpy view (then the loop forms p, D̂ and T with
+        Pinocchio and numpy).
     """
-    if not loop_kernels.ensure_compiled():
+    if not loop_kernels.kernel.compiled:
         return None
     joint = data.oMi[model.frames[frame_id].parentJoint]
     if not (joint.rotation.flags.f_contiguous and joint.translation.flags.c_contiguous):
@@ -118,7 +120,7 @@ def _reader(experiment: Experiment, realism, model, data, frame_id: int):
         return loop_kernels.Reading(experiment.controller.coordinates.surfaces,
                                     experiment.force_selection,
                                     model.frames[frame_id].placement.translation,
-                                    realism.sensor is None)
+                                    realism.sensor is None), joint
     except ValueError:
         return None
 
@@ -188,11 +190,11 @@ def simulate(experiment: Experiment, duration: float | None = None,
     lim = np.array([_TRAVEL2, _SPEED2, _FORCE2, *p0])
     wall = time.perf_counter()
     every = max(1, n // 50)
-    reader = _reader(experiment, realism, model, data, frame_id)
+    found = _reader(experiment, realism, model, data, frame_id)
+    reader = None if found is None else found[0]
     if reader is not None:  # p, D̂, T and an ideal reading in one compiled call
         reading, work = loop_kernels.reading, reader.work
-        joint = data.oMi[model.frames[frame_id].parentJoint]
-        Rj, tj, zero = joint.rotation, joint.translation, np.zeros(3)
+        Rj, tj, zero = found[1].rotation, found[1].translation, np.zeros(3)
         p, D_hat, T, DT = reader.p, reader.D, reader.T, reader.DT
         ideal = realism.sensor is None
     else:

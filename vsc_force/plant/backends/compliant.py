@@ -196,14 +196,19 @@ class CompliantCompiled:
             raise err
         raise failed(err, t, q, v, dt, substeps) from err
 
-    def dynamics(self, t: float, q, v, tau) -> ContactDynamics:
-        """Forward dynamics at (q, v, τ, t) (checked inputs); ``f`` is None."""
+    def _evaluate(self, t: float, q, v, tau) -> None:
+        """``pin.aba`` and M⁻¹ at (q, v, τ), then the kernel's contact terms (or raise)."""
         w, K = self.world, self.kernel
         pin.aba(w.model, self._data, q, v, w.tau_eff(t, tau), WORLD)
         pin.computeMinverse(w.model, self._data)
         code = self._cs.evaluate(K.ptrs, self.cw, np.ascontiguousarray(v))
         if code:
             self._raise(code, t, q, v)
+
+    def dynamics(self, t: float, q, v, tau) -> ContactDynamics:
+        """Forward dynamics at (q, v, τ, t) (checked inputs); ``f`` is None."""
+        K = self.kernel
+        self._evaluate(t, q, v, tau)
         o = K.outputs
         lam = o["lam"].copy()
         return ContactDynamics(a=o["a"].copy(), lam=lam, F=o["F"].copy(), f=None,
@@ -216,12 +221,8 @@ class CompliantCompiled:
 
         What :meth:`dynamics` gives of them, without its copies (valid until the next call).
         """
-        w, K = self.world, self.kernel
-        pin.aba(w.model, self._data, q, v, w.tau_eff(t, tau), WORLD)
-        pin.computeMinverse(w.model, self._data)
-        code = self._cs.evaluate(K.ptrs, self.cw, v)
-        if code:
-            self._raise(code, t, q, v)
+        K = self.kernel
+        self._evaluate(t, q, v, tau)
         lam = K.outputs["lam"]
         return SampleForces(K.outputs["F"], K.phi, lam, lam > 0.0)
 
