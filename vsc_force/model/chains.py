@@ -98,7 +98,7 @@ def chain_scenario(nv: int, folder: Path | str) -> dict:
     (nv ≥ 6). The tip moves on a circle of 2 cm radius (a 2 cm cosine along x for
     nv = 2), starting from rest.
     """
-    from .model.robot import Robot
+    from .robot import Robot
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
