@@ -19,13 +19,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InvalidSurface
+from ..exceptions import InvalidInput, InvalidSurface
+from ..kernels import step_entry as entry
 from ..kernels import step_kernels as kern
 from ..kernels.layout import SURFACE_FAILURES
 from ..kernels.packing import Packed, Unsupported, pack
 from .inputs import StepInputs, raise_bad_state, raise_not_finite
 
-kern.ensure_compiled()
+entry.ensure_compiled()
 
 
 def _jacobians_from_coriolis(model: pin.Model) -> bool:
@@ -56,7 +57,8 @@ class FastStep:
         self._model = model
         self._robot_nq, self._robot_nv = model.nq, model.nv
         # Names the bad entry when the kernel refuses its inputs (STATUS_BAD_INPUT).
-        self.refuse = StepInputs(model.nq, model.nv, controller.m).refuse
+        self._inputs = StepInputs(model.nq, model.nv, controller.m)
+        self.refuse = self._inputs.refuse
         self._data = data = model.createData()
         self._M, self._C, self._g = data.M, data.C, data.g
         self._J, self._dJ = data.J, data.dJ
@@ -80,6 +82,10 @@ class FastStep:
         self._ipar, self._fpar, self._W = packed.ipar, packed.fpar, packed.W
         self._external = [(*(packed.row(r) for r in rows), traj)
                           for rows, traj in packed.external]
+        self._slow_extras = self._extra_jacobians or bool(self._external)
+        self._views = entry.view_table((self._M, self._C, self._g, self._J, self._dJ,
+                                        self._trans, *self._rots))
+        self._kernel = entry.vsc_step_at
         m, nv = controller.m, controller.nv
         self.m, self.nv = m, nv
         row = packed.row
@@ -108,38 +114,68 @@ class FastStep:
         self._scalars[:] = 0.0
         self.has_run = False
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """τ (a view of the buffer, overwritten by the next call)."""
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """τ (a new array): three Pinocchio calls and one compiled call.
+
+        The common case (a float t and contiguous float64 vectors of the right lengths,
+        finite, not before the last accepted sample) costs no check in Python: numba's
+        dispatcher refuses other types (TypeError, then converted once and retried) and
+        the kernel refuses bad lengths, entries and times before it changes anything.
+
+        Raises:
+            InvalidInput: q, v or f of the wrong length or type, an entry not finite or
+                too large, or t before the last accepted sample.
+            InvalidSurface: The contact point is where a surface is not differentiable.
+        """
         model, data = self._model, self._data
         try:
             pin.crba(model, data, q)
             pin.computeGeneralizedGravity(model, data, q)
             pin.computeCoriolisMatrix(model, data, q, v)
-            if self._extra_jacobians:
-                pin.computeJointJacobiansTimeVariation(model, data, q, v)
-            for x, dx, ddx, traj in self._external:
-                x[: traj.dim], dx[: traj.dim], ddx[: traj.dim] = traj(t)
-            status = kern.vsc_step(t, q, v, f, self._M, self._C, self._g, self._J, self._dJ,
-                                   self._rots, self._trans, self._ipar, self._fpar, self._W)
-        except ValueError as err:
+            if self._slow_extras:
+                self._extras(t, q, v)
+            status = self._kernel(t, q, v, f, self._views, self._ipar, self._fpar, self._W)
+        except ValueError as err:  # Pinocchio refused a length: name it like the numpy path
+            self._inputs.converted(t, q, v, f)
             raise_bad_state(self._robot_nq, self._robot_nv, q, v, err)
         except TypeError:
             # Lists, integer or strided arrays: Pinocchio or the kernel (compiled for
-            # contiguous float64 only) refused them before anything changed. Convert
-            # once and retry; a second refusal is a genuine error.
-            converted = (float(t), *(np.ascontiguousarray(x, dtype=float).reshape(-1)
-                                     for x in (q, v, f)))
+            # contiguous float64 only) refused them before anything changed. Check and
+            # convert once (naming a bad input) and retry; a second refusal is genuine.
+            converted = self._inputs.converted(t, q, v, f)
             if all(a is b for a, b in zip(converted[1:], (q, v, f), strict=True)):
                 raise
-            return self(*converted)
-        self.has_run = True
+            return self.step(*converted)
         if status:
-            if status == kern.STATUS_BAD_INPUT:
-                self.refuse(t, q, v, f)
-            if status == kern.STATUS_NOT_FINITE:
-                raise_not_finite(self._robot_nq, self._robot_nv, q, v, f)
-            raise InvalidSurface(SURFACE_FAILURES[status])
+            self._refused(status, t, q, v, f)
+        self.has_run = True
+        return self.tau.copy()
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """τ (a view of the buffer, overwritten by the next call); see :meth:`step`."""
+        self.step(t, q, v, f)
         return self.tau
+
+    def _extras(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """What only some controllers need: the extra Jacobian call, Python trajectories."""
+        if self._extra_jacobians:
+            pin.computeJointJacobiansTimeVariation(self._model, self._data, q, v)
+        for x, dx, ddx, traj in self._external:
+            x[: traj.dim], dx[: traj.dim], ddx[: traj.dim] = traj(t)
+
+    def _refused(self, status: int, t: float, q, v, f) -> None:
+        """Raise what a non-zero kernel status means."""
+        if status == entry.STATUS_BACKWARDS:
+            last = float(self._scalars[kern.SC_LAST_T])
+            raise InvalidInput(f"t = {t!r} s is before the last sample t = {last!r} s: "
+                               "samples must not go back in time (reset() starts over)")
+        if status in (entry.STATUS_BAD_SHAPE, kern.STATUS_BAD_INPUT):
+            self.refuse(t, q, v, f)
+        if status == kern.STATUS_NOT_FINITE:
+            self.has_run = True
+            raise_not_finite(self._robot_nq, self._robot_nv, q, v, f)
+        self.has_run = True
+        raise InvalidSurface(SURFACE_FAILURES[status])
 
     def log_gather(self) -> tuple[np.ndarray, np.ndarray]:
         """Where the log is: ``W.ravel()[idx]`` is what :meth:`log_arrays` and :attr:`eps` copy.

@@ -198,7 +198,7 @@ class VscController:
     def reset(self) -> None:
         """Clear the force integral ∫e_f, the sample clock and the log."""
         self._integral = np.zeros(self.m)
-        self._last_t: float | None = None  # the last accepted sample (both paths)
+        self._last_t: float | None = None  # the last accepted sample (numpy path)
         self._last_e_f: np.ndarray | None = None
         self._log: ControllerLog | None = None
         if self._fast is not None:
@@ -260,18 +260,16 @@ class VscController:
                 differentiable (a sphere's centre, a cylinder's axis).
             SingularJacobian: The torque is not finite because Ĵ_q is singular at q.
         """
-        fast, inputs, previous = self._fast, self._inputs, self._last_t
-        if fast is not None and inputs.plain(t, q, v, f, previous):
-            self._last_t = t
-            try:  # the kernel refuses a non-finite or too large entry before any change
-                return fast(t, q, v, f).copy()
-            except InvalidInput:
-                self._last_t = previous
-                raise
-        t, q, v, f = inputs(t, q, v, f, previous)
-        self._last_t = t
+        fast = self._fast
         if fast is not None:
-            return fast(t, q, v, f).copy()
+            # The compiled step checks lengths, entries and the time order itself, before
+            # it changes anything; only a t that is not a float is checked here first.
+            if type(t) is not float:
+                t, q, v, f = self._inputs(t, q, v, f, None)
+            return fast.step(t, q, v, f)
+        previous = self._last_t
+        t, q, v, f = self._inputs(t, q, v, f, previous)
+        self._last_t = t
         try:
             tau = self._numpy_step(t, 0.0 if previous is None else t - previous, q, v, f)
         except SingularJacobian:

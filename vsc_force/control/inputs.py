@@ -67,6 +67,10 @@ class StepInputs:
                 and f.dtype is _F64 and q.shape == sq and v.shape == sv and f.shape == sf
                 and t - t == 0.0 and (last_t is None or t >= last_t))
 
+    def converted(self, t, q, v, f) -> tuple:
+        """(t, q, v, f) checked one by one (naming what is wrong) and converted."""
+        return self._checked(t, q, v, f, None)
+
     def refuse(self, t, q, v, f) -> None:
         """Raise the InvalidInput that names the bad entry of (t, q, v, f)."""
         self._checked(t, q, v, f, None)

@@ -43,7 +43,7 @@ def jit_available() -> tuple[bool, str]:
 
 # ---------------------------------------------------------------- compilation and cache
 _HASHED = ("primitives.py", "layout.py", "plant_layout.py", "plant_solve.py", "rk4.py",
-           "trajectory_kernels.py")
+           "trajectory_kernels.py", "step_kernels.py")
 """The kernel modules whose functions or constants are compiled into kernels of other
 files (numba notices a change of a kernel's own file by itself)."""
 
