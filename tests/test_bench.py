@@ -6,7 +6,7 @@ import statistics
 
 import pytest
 
-from vsc_force.bench import _loop
+from vsc_force.bench.core import _loop
 
 
 def test_loop_ratio_pairs_each_run_with_its_round():

@@ -246,7 +246,19 @@ def _cmd_bench(args) -> int:
 
     if args.json:
         output_file(args.json, "--json")
-    run_bench(robots=args.robots, json_path=args.json, repeats=args.repeats)
+    if args.latency:
+        from .bench.latency import run_latency
+
+        if args.png:
+            output_file(args.png, "--png")
+        results = run_latency(robots=args.robots or ("panda",), steps=args.steps,
+                              repeats=args.repeats or 3,
+                              png=args.png)
+        if args.json:
+            doc = [{k: v for k, v in r.items() if k != "samples"} for r in results]
+            Path(args.json).write_text(json.dumps(doc, indent=2) + "\n")
+        return 0
+    run_bench(robots=args.robots, json_path=args.json, repeats=args.repeats or 7)
     return 0
 
 
@@ -299,7 +311,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="controller step time against the Pinocchio floor")
     p.add_argument("--robots", nargs="+", metavar="NAME", help="robots to benchmark")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
-    p.add_argument("--repeats", type=int, default=7, help="repeated runs per robot")
+    p.add_argument("--repeats", type=int, default=None,
+                   help="repeated runs per robot (default 7; with --latency 3)")
+    p.add_argument("--latency", action="store_true",
+                   help="the step's latency tail (p50, p99, p99.9, max; GC as is and "
+                        "frozen) instead of the table (default robot: panda)")
+    p.add_argument("--steps", type=int, default=100_000,
+                   help="steps per latency run (default 100000)")
+    p.add_argument("--png", metavar="FILE", help="the latency histogram (with --latency)")
     p.set_defaults(func=_cmd_bench)
 
     from .campaigns.cli import add_parser as add_sweep

@@ -1,4 +1,4 @@
-"""Benchmarks: the controller step against the Pinocchio floor, plant throughput, scaling.
+"""The benchmark core: the controller step against the Pinocchio floor, the plant, the loop.
 
 ``vsc-force bench`` (and the scripts in ``benchmarks/``) answer one question first: does
 the controller fit a 1 kHz loop with room to spare? Every number is measured in one
@@ -48,9 +48,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import InvalidInput, ScenarioError, VscForceError
-from .model.chains import chain_scenario
-from .model.robot import LWA as _LWA
+from ..exceptions import InvalidInput, ScenarioError, VscForceError
+from ..model.chains import chain_scenario
+from ..model.robot import LWA as _LWA
+from .tables import Column, Table
 
 ARM_SCENARIOS = {"ums2": "ums2_paper", "ur5": "ur5_sphere", "panda": "panda_tilted_plane",
                  "kinova": "kinova_plane"}
@@ -93,9 +94,9 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
     Raises:
         InvalidInput: An unknown robot name (the message lists the names).
     """
-    from .scenarios.experiment import build_experiment
-    from .scenarios.schema import Scenario
-    from .scenarios.simulation import simulate
+    from ..scenarios.experiment import build_experiment
+    from ..scenarios.schema import Scenario
+    from ..scenarios.simulation import simulate
 
     if robot in ARM_SCENARIOS:
         name = ARM_SCENARIOS[robot]
@@ -176,7 +177,7 @@ def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
     reset and the plant's contacts re-activated before each block (outside the timing).
     ``aba`` is one ``pin.aba`` call; rows report plant / (4 x substeps x aba).
     """
-    from .control.controller import VscController
+    from ..control.controller import VscController
 
     ex = case.experiment
     ctrl = ex.controller
@@ -323,8 +324,8 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
     Returns:
         One row per case (None where a quantity was not measured).
     """
-    from .exceptions import VscForceError
-    from .scenarios.simulation import simulate
+    from ..exceptions import VscForceError
+    from ..scenarios.simulation import simulate
 
     unknown = [t for t in timers if t not in TIMER_NAMES]
     if unknown:
@@ -449,38 +450,31 @@ def chain_fit(rows: Sequence[dict]) -> dict:
                if all(r[key] is not None for r in chains)}}
 
 
-def _cell(value, fmt: str) -> str:
-    return "-" if value is None else format(value, fmt)
-
-
-def _with_spread(value, spread: float | None, fmt: str) -> str:
-    text = _cell(value, fmt)
-    if value is not None and spread is not None:
-        text += f" ±{100 * spread:.0f}%"
-    return text
+BENCH_COLUMNS = (
+    Column("robot", "robot", width=9, align="<"), Column("nv", "nv", width=4),
+    Column("floor_us", "floor_us", ".2f", 10),
+    Column("step_us", "step_us", ".2f", 14, spread="step"),
+    Column("ratio", "ratio", ".2f", 12, spread="ratio"),
+    Column("min_us", "floor_min_us", ".2f", 8), Column("ratio_min", "ratio_min", ".2f", 10),
+    Column("numpy_us", "step_numpy_us", ".1f", 10), Column("plant_us", "plant_us", ".1f", 10),
+    Column("plant_ratio", "plant_ratio", ".1f", 16, spread="plant_ratio"),
+    Column("rtf", "rtf", ".2f", 7), Column("loop_ratio", "loop_ratio", ".2f", 11),
+    Column("mujoco_us", "mujoco_us", ".0f", 11), Column("mujoco_ratio", "mujoco_ratio", ".1f", 13),
+)
+"""The columns of ``vsc-force bench``'s table (the keys of its rows)."""
 
 
 def format_table(rows: Sequence[dict]) -> str:
     """The table of ``vsc-force bench`` (medians; ± is half the interquartile range)."""
-    head = (f"{'robot':<9}{'nv':>4}{'floor_us':>10}{'step_us':>14}{'ratio':>12}"
-            f"{'min_us':>8}{'ratio_min':>10}{'numpy_us':>10}{'plant_us':>10}"
-            f"{'plant_ratio':>16}{'rtf':>7}{'loop_ratio':>11}")
-    lines = [head, "-" * len(head)]
+    table = Table(BENCH_COLUMNS)
+    lines = [table.header()]
     for r in rows:
         if r["nv"] is None:
             lines.append(f"{r['robot']:<9}  {r.get('note', '')}")
             continue
-        sp = r["spread"]
-        lines.append(
-            f"{r['robot']:<9}{r['nv']:>4}{_cell(r['floor_us'], '.2f'):>10}"
-            f"{_with_spread(r['step_us'], sp.get('step'), '.2f'):>14}"
-            f"{_with_spread(r['ratio'], sp.get('ratio'), '.2f'):>12}"
-            f"{_cell(r['floor_min_us'], '.2f'):>8}{_cell(r['ratio_min'], '.2f'):>10}"
-            f"{_cell(r['step_numpy_us'], '.1f'):>10}{_cell(r['plant_us'], '.1f'):>10}"
-            f"{_with_spread(r['plant_ratio'], sp.get('plant_ratio'), '.1f'):>16}"
-            f"{_cell(r['rtf'], '.2f'):>7}{_cell(r.get('loop_ratio'), '.2f'):>11}")
+        lines.append(table.row(r))
         if r.get("note"):
-            lines.append(f"{'':<9}  note: {r['note']}")
+            lines.append(table.note(f"note: {r['note']}"))
     return "\n".join(lines)
 
 
@@ -494,7 +488,7 @@ def fit_line(fit: dict) -> str:
 def _mujoco_lines(cases) -> list[str]:
     """The MuJoCo plant's cost per sample beside the rigid plant's (when MuJoCo is there)."""
     try:
-        from .plant.mujoco_plant import build_mujoco_plant, cost_per_sample
+        from ..plant.mujoco_plant import build_mujoco_plant, cost_per_sample
     except ImportError:  # pragma: no cover - mujoco is an optional extra
         return []
     lines = []
