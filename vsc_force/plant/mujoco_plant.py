@@ -17,7 +17,6 @@ of the contact frame). See ``docs/mujoco.md``.
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -32,7 +31,8 @@ from ..model.forces import DEFAULT_SLIDING_REGULARIZATION
 from ..model.robot import Robot
 from ..model.surfaces import Surface, SurfaceStack
 from ..validation import real, vector
-from .contact_geometry import ContactGeometry, tangential_velocity
+from . import mujoco_step as per_step
+from .contact_geometry import ContactGeometry
 from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
 from .front import ContactDynamics, Plant
 from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
@@ -110,6 +110,7 @@ class MujocoPlant:
         self._jac = np.zeros((3, robot.nv))
         self._jdot = np.zeros((3, robot.nv))
         self._f6 = np.zeros(6)
+        self._elliptic_code = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
         self.force_listener: ForceListener | None = None
         self.reset()
 
@@ -161,44 +162,10 @@ class MujocoPlant:
 
     def _contacts(self):
         """(present (m), contact ids per surface, unit normals into the material (m x 3))."""
-        d = self._data
-        present = np.zeros(self.m, dtype=bool)
-        ids: list[list[int]] = [[] for _ in range(self.m)]
-        normals = np.zeros((self.m, 3))
-        index, tool = self._geom_index, self.world.tool_geom
-        for c in range(d.ncon):
-            g1, g2 = d.contact.geom[c]
-            other = g1 if g2 == tool else g2 if g1 == tool else -1
-            i = index.get(int(other), -1)
-            if i < 0:
-                continue
-            present[i] = True
-            ids[i].append(c)
-            # The frame's first row points from geom1 to geom2; into the surface is from
-            # the tool to the surface geom.
-            normal = d.contact.frame[c, :3]
-            normals[i] = normal if g2 == other else -normal
-        return present, ids, normals
+        read = per_step.ContactRead(self)
+        return read.present, read.ids, read.normals
 
-    def _forces(self, ids) -> tuple[np.ndarray, np.ndarray]:
-        """(normal force per surface (m) [N], world force of the robot on them (3) [N])."""
-        mj, m, d, f6 = self._mj, self.world.model, self._data, self._f6
-        normal = np.zeros(self.m)
-        F = np.zeros(3)
-        tool = self.world.tool_geom
-        for i, contacts in enumerate(ids):
-            for c in contacts:
-                mj.mj_contactForce(m, d, c, f6)
-                # f6[:3] in the contact frame is the force on geom2 (pushing it along the
-                # frame's normal); the surface is geom2 unless the tool is.
-                world = d.contact.frame[c].reshape(3, 3).T @ f6[:3]
-                if d.contact.geom[c][1] == tool:
-                    world = -world
-                normal[i] += f6[0]
-                F += world
-        return normal, F
-
-    def _restore_bias(self, present, ids) -> None:
+    def _restore_bias(self, read: per_step.ContactRead) -> np.ndarray | None:
         """Add the contact point's velocity-product acceleration to MuJoCo's reference.
 
         MuJoCo imposes its soft contact on J q̈ (``efc_aref`` = -b J v - k r) and leaves out
@@ -209,60 +176,29 @@ class MujocoPlant:
         m/s² (docs/mujoco.md). With c = -(D J̇ v + ṗᵀ∇²φ ṗ)/‖∇φ‖ per surface (φ > 0
         in the material, Φ̈ = D p̈ + κ) subtracted from the reference of each of its
         contact rows' normal part, the target holds for the true distance.
+
+        Returns:
+            The site Jacobian when it was computed on the way (:mod:`.mujoco_step`).
         """
-        d = self._data
-        if not np.any(present):
-            return
-        mj, m = self._mj, self.world.model
-        mj.mj_jacDot(m, d, self._jdot, None, d.site_xpos[self.world.site],
-                     self.world.body)
-        pdot = self._jac_site() @ d.qvel
-        _, D, w, kappa = self._geometry.evaluate(np.array(d.site_xpos[self.world.site]),
-                                                   pdot)
-        c = -(D @ (self._jdot @ d.qvel) + kappa) / w
-        elliptic = m.opt.cone == int(self._mj.mjtCone.mjCONE_ELLIPTIC)
-        for i in np.flatnonzero(present):
-            for k in ids[i]:
-                dim, start = int(d.contact.dim[k]), int(d.contact.efc_address[k])
-                if start < 0:
-                    continue
-                rows = 1 if (dim == 1 or elliptic) else 2 * (dim - 1)
-                d.efc_aref[start:start + rows] -= c[i]
+        return per_step.restore_bias(self, read)
 
-    def _jac_site(self) -> np.ndarray:
-        self._mj.mj_jacSite(self.world.model, self._data, self._jac, None, self.world.site)
-        return self._jac
-
-    def _direction(self, present, normals) -> tuple[np.ndarray, np.ndarray]:
-        """(J (3 x nv), μ t̂ (3)): explicit friction per newton of total normal force.
-
-        μ t̂ is the friction on the environment, zero without friction or contact;
-        t̂ = v_t / max(‖v_t‖, v_reg) with v_t the part of ṗ = J v tangent to the present
-        contacts: the rigid plant's law (``forces.interaction_matrix``).
-        """
-        J = self._jac_site()
-        if not (self.explicit and self.friction) or not np.any(present):
-            return J, np.zeros(3)
-        vt = tangential_velocity(normals[present], J @ self._data.qvel)
-        that = vt / max(math.sqrt(float(vt @ vt)), self.sliding_regularization)
-        return J, self.friction * that
-
-    def _solve(self, t: float, tau: np.ndarray, ids, J, F_t) -> tuple[np.ndarray, np.ndarray]:
+    def _solve(self, base: np.ndarray, read: per_step.ContactRead, J: np.ndarray,
+               F_t: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's q̈ and contact forces with qfrc_applied = τ - f̄(t) - Jᵀ F_t.
+
+        Args:
+            base: τ - f̄(t) of the step (nv) [N m].
+            read: The step's contacts.
+            J: The site Jacobian (3 x nv).
+            F_t: The explicit friction (3) [N], or None.
 
         Returns:
             (normal force per surface (m) [N], MuJoCo's world contact force of the robot on
             the surfaces (3) [N]); q̈ is left in the data.
         """
-        mj, m, d = self._mj, self.world.model, self._data
-        out = tau if self._dist is None else tau - self._dist(t)
-        d.qfrc_applied[:] = out - J.T @ F_t
-        mj.mj_fwdActuation(m, d)
-        mj.mj_fwdAcceleration(m, d)
-        mj.mj_fwdConstraint(m, d)
-        return self._forces(ids)
+        return per_step.solve(self, base, read, J, F_t)
 
-    def _accelerate(self, t: float, tau: np.ndarray, ids, J, direction):
+    def _accelerate(self, base: np.ndarray, read: per_step.ContactRead, J, direction):
         """q̈ and the forces with the explicit friction consistent with the normal force.
 
         The total normal force S is affine in the friction magnitude x it is solved with,
@@ -277,17 +213,18 @@ class MujocoPlant:
             friction included (3) [N]).
         """
         if self._correct_cone:
-            return self._correct(t, tau, ids, J)
-        normal, F = self._solve(t, tau, ids, J, np.zeros(3))
+            return self._correct(base, read, J)
+        normal, F = self._solve(base, read, J, None)
         S0 = float(np.sum(normal))
         if not direction.any() or S0 <= 0.0:
             return normal, F
-        slope = (float(np.sum(self._solve(t, tau, ids, J, S0 * direction)[0])) - S0) / S0
+        slope = (float(np.sum(self._solve(base, read, J, S0 * direction)[0])) - S0) / S0
         x = S0 / (1.0 - slope) if slope < 1.0 else S0
-        normal, F = self._solve(t, tau, ids, J, x * direction)
+        normal, F = self._solve(base, read, J, x * direction)
         return normal, F + x * direction
 
-    def _correct(self, t: float, tau: np.ndarray, ids, J) -> tuple[np.ndarray, np.ndarray]:
+    def _correct(self, applied: np.ndarray, read: per_step.ContactRead, J
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's solve with the elliptic cone's separating term out of the normal rows.
 
         MuJoCo's elliptic cone (its primal cost, ``mj_constraintUpdate``) classifies a
@@ -309,8 +246,8 @@ class MujocoPlant:
             the T found is kept in ``_cone_trial`` for :meth:`_step` to keep.
         """
         mj, m, d = self._mj, self.world.model, self._data
-        rows = [(int(d.contact.efc_address[k]), int(d.contact.dim[k]), k, (i, j))
-                for i, contacts in enumerate(ids) for j, k in enumerate(contacts)]
+        rows = [(int(read.efc[k]), int(read.dims[k]), k, (i, j))
+                for i, contacts in enumerate(read.ids) for j, k in enumerate(contacts)]
         rows = [row for row in rows if row[0] >= 0 and row[1] > 1]
         base = np.array(d.efc_aref)
         shift = np.array([self._cone_shift.get(key, 0.0) for *_, key in rows])
@@ -320,14 +257,15 @@ class MujocoPlant:
                 d.efc_aref[s] = base[s] - xi
 
         apply(shift)
-        self._solve(t, tau, ids, J, np.zeros(3))
+        self._solve(applied, read, J, None)
         jv = np.zeros(d.nefc)
+        friction = d.contact.friction if rows else None
         last = None  # (T, its residual g(T) - T) of the solve before
         for _ in range(CONE_ITERATIONS - 1):
             if not rows:
                 break
             mj.mj_mulJacVec(m, d, jv, d.qacc)
-            found = np.array([np.linalg.norm(d.contact.friction[k][:n - 1]
+            found = np.array([np.linalg.norm(friction[k][:n - 1]
                                              * (jv[s + 1:s + n] - base[s + 1:s + n]))
                               for s, n, k, _ in rows])
             residual = found - shift
@@ -346,23 +284,24 @@ class MujocoPlant:
             apply(shift)
             mj.mj_fwdConstraint(m, d)
         self._cone_trial = {key: x for (*_, key), x in zip(rows, shift, strict=True)}
-        return self._forces(ids)
+        return per_step.forces(self, read)
 
     def _step(self, tau: np.ndarray) -> None:
         """One MuJoCo step (semi-implicit Euler) with the torque held; records events."""
         mj, m, d = self._mj, self.world.model, self._data
         t = float(d.time)
         mj.mj_step1(m, d)  # position and velocity stages, collision
-        present, ids, normals = self._contacts()
-        self._restore_bias(present, ids)
-        J, direction = self._direction(present, normals)
-        F = self._accelerate(t, tau, ids, J, direction)[1]
+        read = per_step.ContactRead(self)
+        J, direction = per_step.direction(self, read, self._restore_bias(read))
+        base = tau if self._dist is None else tau - self._dist(t)
+        F = self._accelerate(base, read, J, direction)[1]
         self._cone_shift = self._cone_trial
         mj.mj_Euler(m, d)
         if self.force_listener is not None:
             self.force_listener(t, F)
-        if np.any(present != self._present):
-            speeds = normals @ (J @ d.qvel)
+        present = read.present
+        if (present != self._present).any():
+            speeds = read.normals @ (J @ d.qvel)
             for i in np.flatnonzero(present != self._present):
                 kind = TOUCH_DOWN if present[i] else LIFT_OFF
                 self.events.append(ContactEvent(
@@ -438,10 +377,11 @@ class MujocoPlant:
         mj, m, d = self._mj, self.world.model, self._data
         mj.mj_fwdPosition(m, d)
         mj.mj_fwdVelocity(m, d)
-        present, ids, normals = self._contacts()
-        self._restore_bias(present, ids)
-        J, direction = self._direction(present, normals)
-        normal, F = self._accelerate(t, tau, ids, J, direction)
+        read = per_step.ContactRead(self)
+        J, direction = per_step.direction(self, read, self._restore_bias(read))
+        base = tau if self._dist is None else tau - self._dist(t)
+        normal, F = self._accelerate(base, read, J, direction)
+        present = read.present
         a = np.array(d.qacc)
         model, data = self.robot.model, self._pin_data
         pin.forwardKinematics(model, data, q, v, a)
