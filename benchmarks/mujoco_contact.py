@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from vsc_force.bench.tables import Column, Table
 from vsc_force.exceptions import VscForceError
 from vsc_force.plant.actuators import torque_limits_from_spec
 from vsc_force.scenarios.experiment import build_experiment
@@ -108,6 +109,21 @@ def run(name: str, duration: float | None = None, friction: str = "contact",
         return {"error": str(err).splitlines()[0][:200], "ok": False}
 
 
+COLUMNS = (
+    Column("scenario", "scenario"),
+    Column("max e_p after reaching [mm]",
+           lambda r: f"error: {r['error']}" if "error" in r else r["max_ep_after_reaching_mm"],
+           ".3g"),
+    Column("max dev. of the 50 ms mean force [%]",
+           lambda r: None if "error" in r else 100 * r["max_force_mean_dev"], ".3g"),
+    Column("max τ/limit", "max_tau_over_limit", ".3g"),
+    Column("lift-offs", "lift_offs"),
+    Column("pen. [mm]", "max_penetration_mm", ".2g"),
+    Column("pass", "ok"),
+)
+"""The table's columns (:class:`vsc_force.bench.tables.Table`)."""
+
+
 def main() -> None:
     """Print one markdown row per scenario."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -119,20 +135,12 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
-    print("| scenario | max e_p after reaching [mm] | max dev. of the 50 ms mean force [%] | "
-          "max τ/limit | lift-offs | pen. [mm] | pass |")
-    print("|" + "---|" * 7)
+    table = Table(COLUMNS, style="markdown")
+    print(table.header())
     for name in args.scenarios.split(","):
         r = run(name, args.duration, args.friction, args.extra)
         rows.append({"scenario": name, **r})
-        if "error" in r:
-            print(f"| {name} | error: {r['error']} | | | | | no |", flush=True)
-            continue
-        ep = r["max_ep_after_reaching_mm"]
-        print(f"| {name} | {'-' if ep is None else f'{ep:.3g}'} | "
-              f"{100 * r['max_force_mean_dev']:.3g} | {r['max_tau_over_limit']:.3g} | "
-              f"{r['lift_offs']} | {r['max_penetration_mm']:.2g} | "
-              f"{'yes' if r['ok'] else 'no'} |", flush=True)
+        print(table.row(rows[-1]), flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

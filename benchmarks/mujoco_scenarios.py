@@ -16,6 +16,7 @@ import json
 
 import numpy as np
 
+from vsc_force.bench.tables import Column, Table
 from vsc_force.exceptions import VscForceError
 from vsc_force.scenarios.experiment import build_experiment
 from vsc_force.scenarios.schema import Scenario, builtin_names
@@ -43,7 +44,10 @@ def run(name: str, kind: str, engine: str, friction: str) -> dict:
 
 
 def agrees(rigid: dict, mj: dict) -> bool:
-    """Issue 12's acceptance for friction = "explicit"."""
+    """Whether the MuJoCo run agrees with the rigid one (friction = "explicit").
+
+    Agreement: max e_p within 10 %, rms e_f within 25 % (or 0.05 N), no lift-off.
+    """
     if "error" in rigid or "error" in mj:
         return False
     ep = abs(mj["max_ep_mm"] - rigid["max_ep_mm"]) <= 0.10 * rigid["max_ep_mm"]
@@ -51,11 +55,27 @@ def agrees(rigid: dict, mj: dict) -> bool:
     return bool(ep and ef and mj["lift_offs"] == 0)
 
 
-def _cell(r: dict) -> str:
-    if "error" in r:
-        return f"error: {r['error']}"
-    return (f"{r['max_ep_mm']:.4g} | {r['rms_ef']:.4g} | {r['lift_offs']} | "
-            f"{r['max_penetration_mm']:.2g}")
+def _side(side: str, key: str, fmt: str, title: str) -> Column:
+    """A column of one engine's result (its error in the first column of the side)."""
+    def value(row: dict):
+        r = row[side]
+        if "error" in r:
+            return f"error: {r['error']}" if key == "max_ep_mm" else None
+        return r[key]
+
+    return Column(title, value, fmt)
+
+
+def columns(friction: str) -> tuple[Column, ...]:
+    """The table's columns (:class:`vsc_force.bench.tables.Table`)."""
+    sides = []
+    for side, name in (("rigid", "rigid"), ("mujoco", f"MuJoCo ({friction})")):
+        sides += [_side(side, "max_ep_mm", ".4g", f"{name} max e_p [mm]"),
+                  _side(side, "rms_ef", ".4g", "rms e_f [N]"),
+                  _side(side, "lift_offs", "", "lift-offs"),
+                  _side(side, "max_penetration_mm", ".2g", "pen. [mm]")]
+    return (Column("scenario", "scenario"), Column("law", "kind"), *sides,
+            Column("agree", "agree"))
 
 
 def main() -> None:
@@ -67,10 +87,8 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = []
-    print("| scenario | law | rigid max e_p [mm] | rms e_f [N] | lift-offs | pen. [mm] | "
-          f"MuJoCo ({args.friction}) max e_p [mm] | rms e_f [N] | lift-offs | pen. [mm] | "
-          "agree |")
-    print("|" + "---|" * 11)
+    table = Table(columns(args.friction), style="markdown")
+    print(table.header())
     for name in args.scenarios.split(","):
         for kind in args.kinds.split(","):
             rigid = run(name, kind, "rigid", args.friction)
@@ -78,8 +96,7 @@ def main() -> None:
             ok = agrees(rigid, mj)
             rows.append({"scenario": name, "kind": kind, "rigid": rigid, "mujoco": mj,
                          "friction": args.friction, "agree": ok})
-            print(f"| {name} | {kind} | {_cell(rigid)} | {_cell(mj)} | "
-                  f"{'yes' if ok else 'no'} |", flush=True)
+            print(table.row(rows[-1]), flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

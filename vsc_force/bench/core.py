@@ -25,7 +25,10 @@ is the median of the per-round ratios of two quantities timed in the same round:
   that run ÷ (step_us + plant_us), the closed loop's cost beyond its two parts. Each of
   the ``rtf_repeats`` runs is made in a timing round, right after that round's timers,
   and ``loop_ratio`` is the median of the rounds' own ratios (like ``ratio``: a drift of
-  the machine's speed between rounds cancels).
+  the machine's speed between rounds cancels);
+- ``mujoco_us``, ``mujoco_ratio``, ``raw_ratio`` (the arms, with MuJoCo installed): the
+  MuJoCo engine per sample and its ratio to a plain ``mj_step`` loop of the same model
+  (:mod:`vsc_force.bench.mujoco_cost`).
 
 Robots: the arms run their built-in scenarios (``ums2_paper``, ``ur5_sphere``,
 ``panda_tilted_plane``, ``kinova_plane``); ``chainN`` is a generated serial chain of N
@@ -459,7 +462,9 @@ BENCH_COLUMNS = (
     Column("numpy_us", "step_numpy_us", ".1f", 10), Column("plant_us", "plant_us", ".1f", 10),
     Column("plant_ratio", "plant_ratio", ".1f", 16, spread="plant_ratio"),
     Column("rtf", "rtf", ".2f", 7), Column("loop_ratio", "loop_ratio", ".2f", 11),
-    Column("mujoco_us", "mujoco_us", ".0f", 11), Column("mujoco_ratio", "mujoco_ratio", ".1f", 13),
+    Column("mujoco_us", "mujoco_us", ".0f", 11),
+    Column("mujoco_ratio", "mujoco_ratio", ".1f", 14),
+    Column("raw_ratio", "mujoco_raw_ratio", ".1f", 11),
 )
 """The columns of ``vsc-force bench``'s table (the keys of its rows)."""
 
@@ -485,33 +490,33 @@ def fit_line(fit: dict) -> str:
     return f"cost ∝ nv^p over {', '.join(fit['chains'])}: " + ", ".join(parts)
 
 
-def _mujoco_lines(cases) -> list[str]:
-    """The MuJoCo plant's cost per sample beside the rigid plant's (when MuJoCo is there)."""
+def add_mujoco_costs(cases: Sequence[Case], rows: Sequence[dict],
+                     progress: Callable[[str], None] | None = None) -> None:
+    """Fill the rows' MuJoCo columns (:mod:`.mujoco_cost`) for the arms, when MuJoCo is there."""
+    from .mujoco_cost import mujoco_costs
+
     try:
-        from ..plant.mujoco_plant import build_mujoco_plant, cost_per_sample
-    except ImportError:  # pragma: no cover - mujoco is an optional extra
-        return []
-    lines = []
-    for c in cases:
-        ex = c.experiment
-        if ex is None or c.robot.startswith("chain"):
+        from ..plant.mujoco_model import import_mujoco
+
+        import_mujoco()
+    except (ImportError, VscForceError):
+        return
+    for c, row in zip(cases, rows, strict=True):
+        if c.experiment is None or c.robot.startswith("chain"):
             continue
-        try:
-            mj = build_mujoco_plant(ex.scenario.data["plant"], ex.robot, ex.frame,
-                                    ex.plant.surfaces, ex.plant.disturbance,
-                                    ex.scenario.sample_time, ex.scenario.substeps, ex.q0)
-        except VscForceError as err:
-            lines.append(f"{c.robot}: MuJoCo plant unavailable ({err})")
-            continue
-        lines.append(f"{c.robot}: plant per sample: rigid {cost_per_sample(ex.plant, ex):.0f}"
-                     f" us, MuJoCo {cost_per_sample(mj, ex):.0f} us")
-    return lines
+        costs = mujoco_costs(c)
+        note = " ".join(v for k, v in costs.items() if k.endswith("_note"))
+        row.update({k: v for k, v in costs.items() if not k.endswith("_note")})
+        if note:
+            row["note"] = "; ".join(x for x in (row.get("note"), note) if x)
+        if progress is not None:
+            progress(f"{c.robot}: MuJoCo engine timed")
 
 
 def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None = None,
               repeats: int = 7, *, block: float = 0.02, rtf_duration: float | None = None,
               rtf_repeats: int = 3, timers: Sequence[str] = TIMER_NAMES,
-              out=None) -> BenchResult:
+              mujoco: bool = True, out=None) -> BenchResult:
     """``vsc-force bench``: build the robots, measure, print the table, write the JSON.
 
     Args:
@@ -523,6 +528,8 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
             scenario's duration).
         rtf_repeats: Real-time-factor rounds (0: none).
         timers: Which of :data:`TIMER_NAMES` to time.
+        mujoco: Also time the MuJoCo engine of the arms (``mujoco_ratio``), when MuJoCo
+            is installed.
         out: Text stream for the table (default stdout); progress goes to stderr.
 
     Returns:
@@ -551,14 +558,14 @@ def run_bench(robots: Sequence[str] | None = None, json_path: str | Path | None 
             cases.append(case)
         rows = measure(cases, repeats=repeats, block=block, rtf_duration=rtf_duration,
                        rtf_repeats=rtf_repeats, timers=timers, progress=say)
+        if mujoco:
+            add_mujoco_costs(cases, rows, progress=say)
     command = "vsc-force bench " + " ".join(
         (["--robots", *names] if robots else []) + ["--repeats", str(repeats)]
         + (["--json", str(json_path)] if json_path else []))
     result = BenchResult(rows=rows, machine=machine_info(), command=command,
                          fit=chain_fit(rows))
     print(format_table(rows), file=out)
-    for line in _mujoco_lines(cases):
-        print(line, file=out)
     if result.fit:
         print(fit_line(result.fit), file=out)
     m = result.machine
