@@ -45,11 +45,11 @@ def _timers(case):
             fast._ipar, fast._fpar, fast._W)
 
     def step(n):
+        ctrl.reset()  # then a monotonic clock: both trees refuse a sample back in time
         t0 = time.process_time()
         for i in range(n):
-            t, q, v, f = states[i % len(states)]
-            ctrl._last_t = None
-            ctrl.step(t, q, v, f)
+            _, q, v, f = states[i % len(states)]
+            ctrl.step(i * 1e-3, q, v, f)
         return (time.process_time() - t0) / n
 
     def kernel(n):
