@@ -53,7 +53,7 @@ def test_bench_table_has_the_mujoco_columns():
 
     row = {"robot": "ums2", "nv": 2, "floor_us": 3.0, "step_us": 3.3, "ratio": 1.1,
            "spread": {}, "mujoco_us": 900.0, "mujoco_ratio": 40.0, "mujoco_raw_ratio": 20.0}
-    head, rule, line = format_table([row]).splitlines()
+    head, _rule, line = format_table([row]).splitlines()
     assert head.split()[-3:] == ["mujoco_us", "mujoco_ratio", "raw_ratio"]
     assert line.split()[-3:] == ["900", "40.0", "20.0"]
 

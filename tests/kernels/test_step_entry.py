@@ -41,8 +41,7 @@ def test_entry_matches_the_kernel_bit_for_bit(panda_case):
     W_kernel = W_entry.copy()
     for t, q, v, f, _ in panda_case.states:
         _pinocchio(fast, q, v)
-        assert step_entry.vsc_step_at(t, q, v, f, fast._views, fast._ipar, fast._fpar,
-                                      W_entry) == 0
+        assert step_entry.vsc_step_at(t, q, v, f, fast._views) == 0  # W_entry is fast._W
         assert step_kernels.vsc_step(t, q, v, f, fast._M, fast._C, fast._g, fast._J,
                                      fast._dJ, fast._rots, fast._trans, fast._ipar,
                                      fast._fpar, W_kernel) == 0
@@ -67,12 +66,30 @@ def test_refusals_change_nothing(panda_case):
         controller.step(float("inf"), q, v, f)
     assert np.array_equal(W, controller._fast._W)
     fast = controller._fast
-    assert step_entry.vsc_step_at(t, q, v, np.zeros(2), fast._views, fast._ipar,
-                                  fast._fpar, fast._W) == step_entry.STATUS_BAD_SHAPE
-    assert step_entry.vsc_step_at(t - 1.0, q, v, f, fast._views, fast._ipar, fast._fpar,
-                                  fast._W) == step_entry.STATUS_BACKWARDS
+    assert step_entry.vsc_step_at(t, q, v, np.zeros(2), fast._views) == \
+        step_entry.STATUS_BAD_SHAPE
+    assert step_entry.vsc_step_at(t - 1.0, q, v, f, fast._views) == \
+        step_entry.STATUS_BACKWARDS
     # Lists and integer times still work (converted once), with the same torque.
     tau = controller.step(t + 1e-3, q, v, f)
     controller.reset()
     controller.step(t, q, v, f)
     assert np.array_equal(controller.step(t + 1e-3, list(q), list(v), list(f)), tau)
+
+
+def test_a_compiled_step_refuses_to_be_copied(panda_case):
+    """Its address table would point into the original's buffers."""
+    import copy
+    import pickle
+
+    fast = panda_case.experiment.controller._fast
+    for attempt in (copy.copy, copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="cannot be copied"):
+            attempt(fast)
+
+
+def test_view_table_names_what_it_needs():
+    from vsc_force.kernels import step_entry
+
+    with pytest.raises(ValueError, match="13 arrays"):
+        step_entry.view_table([np.zeros(3)])

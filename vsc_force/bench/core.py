@@ -2,9 +2,10 @@
 
 ``vsc-force bench`` (and the scripts in ``benchmarks/``) answer one question first: does
 the controller fit a 1 kHz loop with room to spare? Every number is measured in one
-process, the robots interleaved round by round after a warm-up round, and reported as the
-median over the rounds with its spread (half the interquartile range, relative); a ratio
-is the median of the per-round ratios of two quantities timed in the same round:
+process on the thread's CPU time (:data:`CLOCK`; ``rtf`` on the wall clock), the robots
+interleaved round by round after a warm-up round, and reported as the median over the
+rounds with its spread (half the interquartile range, relative); a ratio is the median of
+the per-round ratios of two quantities timed in the same round:
 
 - ``floor_us``: the Pinocchio calls one controller step needs, as the performance target
   defines them (``computeAllTerms``, ``computeCoriolisMatrix``,
@@ -21,7 +22,7 @@ is the median of the per-round ratios of two quantities timed in the same round:
   convention the plant uses, on the same states);
 - ``rtf``: simulated seconds per wall second of the robot's scenario run (``simulate``
   without the viewer and without the a-priori analysis), over its whole duration or its
-  first ``rtf_duration`` seconds; ``loop_ratio`` = wall time per simulated sample of
+  first ``rtf_duration`` seconds; ``loop_ratio`` = CPU time per simulated sample of
   that run ÷ (step_us + plant_us), the closed loop's cost beyond its two parts. Each of
   the ``rtf_repeats`` runs is made in a timing round, right after that round's timers,
   and ``loop_ratio`` is the median of the rounds' own ratios (like ``ratio``: a drift of
@@ -154,6 +155,12 @@ def minimal_calls(model: pin.Model) -> Callable:
     return minimal
 
 
+CLOCK = time.thread_time
+"""The timers' clock: this thread's CPU time, which leaves out the time the thread waited
+for a core while other processes ran (on a shared machine most of a wall-clock block's
+spread); ``rtf`` alone is on the wall clock (``simulate``'s ``wall_time``)."""
+
+
 def _block_timer(fn: Callable, args: list[tuple], before: Callable | None = None
                  ) -> Callable[[int], float]:
     """run(n): seconds for n calls fn(*args[k % len(args)]) (the argument list is built once)."""
@@ -165,10 +172,10 @@ def _block_timer(fn: Callable, args: list[tuple], before: Callable | None = None
             calls = cache[n] = [args[k % len(args)] for k in range(n)]
         if before is not None:
             before()
-        start = time.perf_counter()
+        start = CLOCK()
         for a in calls:
             fn(*a)
-        return time.perf_counter() - start
+        return CLOCK() - start
 
     return run
 
@@ -210,10 +217,10 @@ def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
                 calls = cache[n] = [(k * ts, *states[k % len(states)][1:4])
                                     for k in range(n)]
             controller.reset()
-            start = time.perf_counter()
+            start = CLOCK()
             for a in calls:
                 controller.step(*a)
-            return time.perf_counter() - start
+            return CLOCK() - start
 
         return run
 
@@ -351,13 +358,15 @@ def measure(cases: Sequence[Case], repeats: int = 7, block: float = 0.02,
             return
         ex = c.experiment
         duration = _rtf_duration(ex, rtf_duration)
+        start = CLOCK()
         try:
             result = simulate(ex, duration=duration, analyse=False)
         except VscForceError as err:
             rtf_note[c.robot] = f"rtf run failed: {' '.join(str(err).split())[:120]}"
             return
+        cpu = CLOCK() - start  # the run's own time, on the clock of the other timers
         wall = result.info["wall_time"]
-        rtf[c.robot].append((duration / wall, 1e6 * wall / len(result.arrays["t"]), r))
+        rtf[c.robot].append((duration / wall, 1e6 * cpu / len(result.arrays["t"]), r))
 
     rounds = repeats if timers else 0
     for r in range(max(rounds, rtf_repeats)):
@@ -428,7 +437,7 @@ def _row(c: Case, samples, rtf, rtf_note, repeats: int, rtf_duration: float) -> 
 def _loop(runs, step: Sequence[float] | None, plant: Sequence[float] | None) -> dict:
     """The closed loop's cost beyond the controller step and the plant sample.
 
-    ``loop_us``: wall time per simulated sample [µs] (median of the runs); ``loop_ratio``
+    ``loop_us``: CPU time per simulated sample [µs] (median of the runs); ``loop_ratio``
     = loop_us / (step_us + plant_us) [-] (1: nothing beyond them), the median of each
     run's ratio to its own round's step and plant medians (``runs``: (rtf, µs, round)).
     """

@@ -84,7 +84,8 @@ class FastStep:
                           for rows, traj in packed.external]
         self._slow_extras = self._extra_jacobians or bool(self._external)
         self._views = entry.view_table((self._M, self._C, self._g, self._J, self._dJ,
-                                        self._trans, *self._rots))
+                                        self._trans, *self._rots, self._ipar, self._fpar,
+                                        self._W))
         self._kernel = entry.vsc_step_at
         m, nv = controller.m, controller.nv
         self.m, self.nv = m, nv
@@ -134,7 +135,7 @@ class FastStep:
             pin.computeCoriolisMatrix(model, data, q, v)
             if self._slow_extras:
                 self._extras(t, q, v)
-            status = self._kernel(t, q, v, f, self._views, self._ipar, self._fpar, self._W)
+            status = self._kernel(t, q, v, f, self._views)
         except ValueError as err:  # Pinocchio refused a length: name it like the numpy path
             self._inputs.converted(t, q, v, f)
             raise_bad_state(self._robot_nq, self._robot_nv, q, v, err)
@@ -150,6 +151,12 @@ class FastStep:
             self._refused(status, t, q, v, f)
         self.has_run = True
         return self.tau.copy()
+
+    def __deepcopy__(self, memo):
+        raise TypeError("a compiled controller step holds the addresses of its own "
+                        "buffers and cannot be copied: build a new controller")
+
+    __copy__ = __reduce_ex__ = lambda self, *args: self.__deepcopy__(None)
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarray:
         """τ (a view of the buffer, overwritten by the next call); see :meth:`step`."""
