@@ -20,7 +20,7 @@ import numpy as np
 
 SERIES = (("step_numpy_us", "numpy step", "tab:red", "s"),
           ("step_us", "compiled step", "tab:blue", "o"),
-          ("floor_us", "floor (issue: 6 Pinocchio calls)", "tab:gray", "^"),
+          ("floor_us", "floor (the 6 Pinocchio calls of one step)", "tab:gray", "^"),
           ("floor_min_us", "3 Pinocchio calls of the compiled step", "tab:green", "v"))
 
 
