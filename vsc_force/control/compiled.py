@@ -9,9 +9,11 @@ hands out without copying (``data.M``, ``data.C``, ``data.g``, ``data.J``, ``dat
 - ``pin.computeCoriolisMatrix`` (C, and on the way the world joint Jacobians J and their
   time variation J̇, the same arrays ``computeJointJacobiansTimeVariation`` fills)
 
-leave there, and hands them to :func:`vsc_force.kernels.step_kernels.vsc_step` with the
-packed parameters. Per call nothing is allocated but the returned torque's copy (made by the
-controller).
+leave there, and hands their addresses, with those of the packed parameters and the work
+matrix, to :func:`vsc_force.kernels.step_entry.vsc_step_at` in one int64 table: one
+compiled call per step, five arguments. The kernel checks the sample (lengths, finite
+entries, the time order) before it changes anything, so that a good sample costs no check
+in Python. Per call nothing is allocated but the returned torque's copy.
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ a kernel record; otherwise it says why not, and the controller keeps its numpy p
 Modules: :mod:`~vsc_force.kernels.layout` (kind codes, record strides, named segments),
 :mod:`~vsc_force.kernels.primitives` (the shared math: surface terms, small LU, contact
 Jacobian, tangential velocity), :mod:`~vsc_force.kernels.step_kernels` (the controller
-step) with :mod:`~vsc_force.kernels.packing` (a controller into its arrays),
+step) with :mod:`~vsc_force.kernels.step_entry` (its one compiled call over Pinocchio's
+buffers by address) and :mod:`~vsc_force.kernels.packing` (a controller into its arrays),
 :mod:`~vsc_force.kernels.plant_layout`, :mod:`~vsc_force.kernels.plant_solve` and
 :mod:`~vsc_force.kernels.plant_stage` (the plant's RK4 stage), :mod:`~vsc_force.kernels.jit`
 (availability, lazy compilation, the cache key). docs/architecture.md has the recipe for a new kind.
