@@ -82,4 +82,72 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
+    add_tune_parser(sub)
+    return p
+
+
+def _cmd_tune(args) -> int:
+    from .tuning import tune
+
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        result = tune(args.scenario, args.kind, worlds=args.worlds, seed=args.seed,
+                      workers=args.workers, scheduler=args.scheduler, out=args.out,
+                      resume=args.resume, overrides=args.set or [],
+                      candidates=args.candidates, timeout=args.timeout,
+                      figures=not args.no_figures, progress=not args.quiet)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    doc = result.document
+    print(f"tuned {doc['name']} on {len(doc['worlds'])} worlds ({doc['executor']}, "
+          f"{doc['wall_time']:.0f} s); cost = {doc['cost']}")
+    for kind, k in doc["kinds"].items():
+        t, ref = k["tuned"], k["reference"]
+        ref_cost = "fails a constraint" if not ref or ref["worst_cost"] is None \
+            else f"{ref['worst_cost']:.3g}"
+        if t is None:
+            print(f"  {kind:9s} no gains meet the constraints with a 6 dB margin "
+                  f"(c = 1: {ref_cost})")
+            continue
+        best = next(c for c in k["candidates"] if c["scale"] == t["scale"])
+        line = (f"  {kind:9s} c = {t['scale']:.3g} (omega = {t['bandwidth']:.4g} 1/s): worst "
+                f"cost {t['worst_cost']:.3g} (c = 1: {ref_cost}); max|e_p| "
+                f"{1e3 * best['max_max_position_error']:.3g} mm, rms e_f,true "
+                f"{best['max_rms_true_force_error']:.3g} N")
+        cert = k.get("certificates")
+        if cert:
+            line += (f"; gamma = {cert['gamma']:.3g} ({'< 1' if cert['gamma_ok'] else '>= 1'})"
+                     f", reaching time bound (Eq. 26) {cert['reaching_time_bound']}")
+        print(line)
+    print(f"wrote {result.out}/tuned.toml, tuning.json, tuning.png and runs.parquet")
+    print(f"  run it: vsc-force run {result.out}/tuned.toml")
+    return 0
+
+
+def add_tune_parser(sub) -> argparse.ArgumentParser:
+    """Add ``tune`` to the ``vsc-force`` subcommands."""
+    from ..scenarios.gains import TUNABLE_KINDS
+
+    p = sub.add_parser("tune", help="tune a controller's gains on the worlds of the "
+                                    "uncertainty box (docs/tuning.md)")
+    p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    p.add_argument("--kind", nargs="+", default=["vsc"], metavar="KIND",
+                   help=f"kinds to tune: {', '.join(TUNABLE_KINDS)} or all (default vsc)")
+    p.add_argument("--worlds", type=int, default=16, metavar="N",
+                   help="seeded Sobol worlds besides the box's vertices (default 16)")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler, e.g. tcp://host:8786 (extra 'cluster')")
+    p.add_argument("--out", metavar="DIR", help="output folder (default tuning/NAME)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key for every run; repeatable")
+    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
+    p.add_argument("--candidates", type=int, default=3, metavar="K",
+                   help="admissible scales run on every world per round (default 3)")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="SECONDS",
+                   help="wall-time limit per run (default 600)")
+    p.add_argument("--no-figures", action="store_true", help="skip tuning.png")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_tune)
     return p

@@ -30,8 +30,11 @@ STATUSES = ("ok", "diverged", "timeout", "error")
 
 METRICS = ("max_position_error", "rms_force_error", "rms_force_error_ratio", "min_force",
            "contact_lost", "diverged", "torque_saturation", "max_abs_torque",
-           "reaching_time", "wall_time")
-"""Metric columns of a run row (``max_position_error`` is max |e_p| after reaching [m])."""
+           "reaching_time", "rms_true_force_error", "max_true_force_error",
+           "min_true_force", "max_position_error_whole_run", "mean_desired_force",
+           "wall_time")
+"""Metric columns of a run row (``max_position_error`` is max |e_p| after reaching [m];
+the ``true`` force metrics are of the robot's force T F, not of the sensor's reading)."""
 
 
 @dataclass(frozen=True)
@@ -124,7 +127,9 @@ def _nan_metrics() -> dict:
     return {"max_position_error": math.nan, "rms_force_error": math.nan,
             "rms_force_error_ratio": math.nan, "min_force": math.nan, "contact_lost": False,
             "diverged": False, "torque_saturation": math.nan, "max_abs_torque": math.nan,
-            "reaching_time": math.nan}
+            "reaching_time": math.nan, "rms_true_force_error": math.nan,
+            "max_true_force_error": math.nan, "min_true_force": math.nan,
+            "max_position_error_whole_run": math.nan, "mean_desired_force": math.nan}
 
 
 def _num(value) -> float:
@@ -145,6 +150,11 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
         "torque_saturation": torque_saturation(tau, robot),
         "max_abs_torque": _num(summary.get("max_abs_torque")),
         "reaching_time": _num(summary.get("reaching_time")),
+        "rms_true_force_error": _num(summary.get("rms_true_force_error")),
+        "max_true_force_error": _num(summary.get("max_true_force_error")),
+        "min_true_force": _num(summary.get("min_true_force")),
+        "max_position_error_whole_run": _num(summary.get("max_abs_position_error")),
+        "mean_desired_force": mean_fd,
     }
     if "approach_status" in summary:  # [approach] (issue 15): judged from settling on
         out.update(campaign_metrics(summary))

@@ -9,9 +9,8 @@ that ``vsc-force run SCENARIO --set ...`` replays it exactly (floats are written
 
 from __future__ import annotations
 
-import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +18,7 @@ from scipy.stats import qmc
 
 from ..exceptions import ScenarioError
 from ..scenarios.schema import SCHEMA, Scenario
+from ..scenarios.toml_writer import toml_value
 from ..scenarios.uncertainty import get_path, plant_variant, uncertain_parameters
 
 METHODS = ("sobol", "lhs")
@@ -97,24 +97,6 @@ def unit_samples(method: str, dim: int, n: int, seed: int) -> np.ndarray:
     with warnings.catch_warnings():  # n need not be a power of 2 for a campaign
         warnings.simplefilter("ignore", UserWarning)
         return qmc.Sobol(d=dim, scramble=True, seed=seed).random(n)
-
-
-def toml_value(value) -> str:
-    """A value as TOML text that reads back exactly (floats by ``repr``)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float, np.floating, np.integer)):
-        x = float(value)
-        if not math.isfinite(x):
-            raise ScenarioError(f"cannot write the non-finite value {x!r} as a scenario value")
-        return repr(x)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, Mapping):
-        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, Sequence):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    raise ScenarioError(f"cannot write {value!r} as a scenario value")
 
 
 def world_overrides(scenario: Scenario, params: Sequence[Parameter],

@@ -50,6 +50,21 @@ def saturate(tau: np.ndarray, limits: np.ndarray | None) -> tuple[np.ndarray, bo
     return out, bool((out != tau).any())
 
 
+def saturation_fraction(tau: np.ndarray, limits: np.ndarray | None) -> float | None:
+    """Fraction of samples in which some commanded |τ_i| exceeds its limit [-].
+
+    Args:
+        tau: Commanded torques, one row per sample (n × nv) [N or N m].
+        limits: The ±limits the actuators saturate at (nv), or None (no limits).
+
+    Returns:
+        The fraction in [0, 1], or None without limits.
+    """
+    if limits is None or len(tau) == 0:
+        return None
+    return float(np.mean(np.any(np.abs(tau) > limits, axis=1)))
+
+
 @dataclass
 class JointLimits:
     """The URDF's position limits of the 1-dof joints and what to do beyond them.

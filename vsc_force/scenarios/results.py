@@ -117,7 +117,20 @@ class SimulationResult:
             "max_constraint_residual": float(np.max(np.abs(a["phi"]))),
             "reaching_time": t_reach,
             "max_abs_torque": float(np.max(np.abs(a["tau"]))),
+            "diverged": False,  # a diverged run raises SimulationDiverged: no result
         }
+        if "f_true" in a:  # the robot's force T F, not the sensor's reading
+            e_true = a["f_true"] - a["f_d"]
+            out.update({
+                "rms_true_force_error": (rms(e_true, after) if np.any(after) else None),
+                "max_true_force_error": (float(np.max(np.abs(e_true[after])))
+                                         if np.any(after) else None),
+                "rms_true_force_error_whole_run": rms(e_true),
+                "min_true_force": float(np.min(a["f_true"])),
+            })
+            out["rms_true_force_error_ratio"] = (
+                out["rms_true_force_error"] / mean_fd
+                if out["rms_true_force_error"] is not None and mean_fd > 0 else None)
         out.update(self.info)
         return json_safe(out)
 

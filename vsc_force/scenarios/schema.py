@@ -23,6 +23,7 @@ from typing import Any
 
 from ..exceptions import ScenarioError
 from ..validation import shown
+from .gains import apply_gain_set
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -117,6 +118,10 @@ SCHEMA: dict[str, Any] = {
         "force_input": _Table("force input", booleans=True),  # conditional_integration
         "osc": _Table("osc_force gain"),              # vsc_force.control.osc_force
         "impedance": _Table("impedance gain"),        # vsc_force.control.impedance
+        "gains": STRING,                              # vsc_force.scenarios.gains
+        "tuned": {"vsc": _Table("tuned vsc gain"), "nominal": _Table("tuned nominal gain"),
+                  "osc_force": _Table("tuned osc_force gain"),
+                  "impedance": _Table("tuned impedance gain")},
         "bounds": {
             "delta_M": NUMBER, "delta_C": NUMBER, "delta_g": NUMBER, "delta_B": NUMBER,
             "delta_F": NUMBER, "gamma": NUMBER,
@@ -440,6 +445,8 @@ class Scenario:
             key, text = item.split("=", 1)
             apply_override(data, key.strip(), parse_value(text.strip()))
             applied.append(item)
+        _validate(data, SCHEMA)
+        apply_gain_set(data)
         _validate(data, SCHEMA)
         for req in REQUIRED:
             node: Any = data

@@ -23,6 +23,7 @@ import pinocchio as pin
 from ..exceptions import SimulationDiverged, VscForceError
 from ..kernels import loop_kernels
 from ..kernels.loop_kernels import RecordLayout
+from ..plant.actuators import saturation_fraction
 from .approach import CONTACT, ApproachRun
 from .builders import robot_model_path
 from .experiment import Experiment
@@ -282,6 +283,7 @@ def simulate(experiment: Experiment, duration: float | None = None,
     scenario = copy.deepcopy(sc.data)  # as run: a URDF path resolved (builders.robot_model_path)
     scenario["robot"]["model"] = robot_model_path(scenario["robot"]["model"], sc.base_dir)
     info.update(realism.summary())
+    info["torque_saturation"] = saturation_fraction(rec["tau"], realism.torque_limits)
     info["run_warnings"] = realism.warnings()
     if run is not None:
         info.update(run.summary(rec, [_event_dict(e) for e in plant.events]))
