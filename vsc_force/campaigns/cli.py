@@ -83,6 +83,71 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
     add_tune_parser(sub)
+    add_frontier_parser(sub)
+    return p
+
+
+def _cmd_frontier(args) -> int:
+    from .frontier import frontier
+
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        result = frontier(args.scenario, args.kinds, args.scales, samples=args.samples,
+                          seed=args.seed, workers=args.workers, scheduler=args.scheduler,
+                          out=args.out, resume=args.resume, overrides=args.set or [],
+                          gain_sets=args.gains, bisect=args.bisect, timeout=args.timeout,
+                          figures=not args.no_figures, progress=not args.quiet)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    doc = result.document
+    print(f"frontier {doc['name']}: {doc['samples']} worlds per scale and kind "
+          f"({doc['executor']}, {doc['wall_time']:.0f} s)")
+    gam = ", ".join(f"s = {x['scale']:g}: gamma {x['gamma']:.3g}" for x in doc["scales"])
+    print(f"  VSC bounds recomputed per scale: {gam}")
+    if doc["gamma_limit_scale"] is not None:
+        print(f"  warning: gamma < 1 (Eq. 20) stops holding at s = "
+              f"{doc['gamma_limit_scale']:g}; the VSC's guarantees do not cover the scales "
+              "from there on")
+    for key, entry in doc["table"].items():
+        rates = "  ".join(
+            f"{p['scale']:g}: {p['passed']}/{p['runs']} [{p['interval_95'][0]:.0%}, "
+            f"{p['interval_95'][1]:.0%}]" for p in entry["scales"])
+        star = "none" if entry["frontier"] is None else f"{entry['frontier']:g}"
+        print(f"  {key:22s} s* = {star:5s} {rates}")
+    print(f"wrote {result.out}/frontier.json, frontier.parquet and frontier.png")
+    return 0
+
+
+def add_frontier_parser(sub) -> argparse.ArgumentParser:
+    """Add ``frontier`` to the ``vsc-force`` subcommands."""
+    from .frontier import DEFAULT_SCALES, GAIN_SETS
+
+    p = sub.add_parser("frontier", help="pass rate of each controller against the width of "
+                                        "the uncertainty box (docs/frontier.md)")
+    p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    p.add_argument("--kinds", nargs="+", default=["vsc", "osc_force", "impedance", "nominal"],
+                   metavar="KIND", help="controller kinds (default all four)")
+    p.add_argument("--scales", nargs="+", type=float, default=list(DEFAULT_SCALES),
+                   metavar="S", help="box scales (default 1 1.5 2 3 4)")
+    p.add_argument("--samples", type=int, default=64, metavar="N",
+                   help="Sobol worlds per scale and kind (default 64)")
+    p.add_argument("--gains", nargs="+", choices=GAIN_SETS, default=list(GAIN_SETS),
+                   help="gain sets per kind (default: tuned own)")
+    p.add_argument("--bisect", type=int, default=0, metavar="STEPS",
+                   help="bisection steps between each kind's s* and the next scale")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler, e.g. tcp://host:8786 (extra 'cluster')")
+    p.add_argument("--out", metavar="DIR", help="output folder (default frontier/NAME)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key for every run; repeatable")
+    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="SECONDS",
+                   help="wall-time limit per run (default 600)")
+    p.add_argument("--no-figures", action="store_true", help="skip frontier.png")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_frontier)
     return p
 
 

@@ -43,9 +43,24 @@ class Acceptance:
                    bool(spec.get("contact_kept", True)))
 
 
+def force_error_ratio(row: Mapping) -> float | None:
+    """The run's rms e_f / mean |f_d| [-].
+
+    Of the robot's true force where the row has it, else of the reading.
+    """
+    true, mean_fd = row.get("rms_true_force_error"), row.get("mean_desired_force")
+    if true is not None and mean_fd is not None and math.isfinite(true) and \
+            math.isfinite(mean_fd) and mean_fd > 0:
+        return true / mean_fd
+    return row.get("rms_force_error_ratio")
+
+
 def badness(row: Mapping, acceptance: Acceptance) -> float:
-    """max(max |e_p| / threshold, rms ratio / threshold) [-]; inf when not finished."""
-    ep, ratio = row.get("max_position_error"), row.get("rms_force_error_ratio")
+    """max(max |e_p| / threshold, rms ratio / threshold) [-]; inf when not finished.
+
+    The force ratio is of the true force where the run recorded it (:func:`force_error_ratio`).
+    """
+    ep, ratio = row.get("max_position_error"), force_error_ratio(row)
     if row.get("status") != "ok" or ep is None or ratio is None or \
             not (math.isfinite(ep) and math.isfinite(ratio)):
         return math.inf

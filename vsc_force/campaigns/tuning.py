@@ -13,7 +13,7 @@ the scenario's smallest K_p), so that the four kinds are searched the same way
 - ``nominal``: the same K_p, K_s and K_f with ε = 0.
 - ``osc_force`` and ``impedance``: the scale of their default gain rule (docs/comparison.md).
 
-The search (:func:`tune`): c on the grid 2^(k/2), k = 0 .. 12 (1 to 64) on the nominal world;
+The search (:func:`tune`): c on the grid 2^(k/2), k = 0 .. 16 (1 to 256) on the nominal world;
 c is admissible when the constraints hold there at c and at 2 c (a 6 dB gain margin); the
 admissible c with the lowest nominal cost (and c = 1, the reference) are run on every
 world (the box's vertices and a seeded Sobol sample); the tuned c is the one that meets the
@@ -44,8 +44,8 @@ from .executors import Executor, make_executor
 from .runner import RunTask, ScenarioSource
 from .sampling import Parameter, World, box_parameters, sample_worlds, world_overrides
 
-GRID = tuple(2.0 ** (k / 2.0) for k in range(13))
-"""The bandwidth scales c searched: 2^(k/2), k = 0 .. 12 (1 to 64)."""
+GRID = tuple(2.0 ** (k / 2.0) for k in range(17))
+"""The bandwidth scales c searched: 2^(k/2), k = 0 .. 16 (1 to 256)."""
 MARGIN_STEPS = 2
 """Grid steps between c and the scale that must also meet the constraints (2 c: 6 dB)."""
 MAX_SATURATION = 0.05
@@ -54,7 +54,7 @@ POSITION_UNIT = 1e-3
 """Position error that costs 1 [m]."""
 FORCE_UNIT = 0.01
 """Force error, as a fraction of mean |f_d|, that costs 1 [-]."""
-MAX_VERTICES = 64
+MAX_VERTICES = 16
 """Vertices of the box used at most (a seeded subset of a larger box's)."""
 LAYER_MARGIN = 2.0
 """Factor between the VSC's boundary layer and its sampling limit Δ_min."""

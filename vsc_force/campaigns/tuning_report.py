@@ -173,8 +173,8 @@ def plot_tuning(path: Path, results: Mapping[str, KindResult], omega0: float,
         ok = [e.feasible for e in res.nominal]
         ax.plot(xs, [y if math.isfinite(y) else math.nan for y in ys], "--", color=color,
                 alpha=0.6, label=f"{kind}: nominal world")
-        ax.plot([x for x, o in zip(xs, ok) if not o],
-                [y if math.isfinite(y) else math.nan for y, o in zip(ys, ok) if not o],
+        ax.plot([x for x, o in zip(xs, ok, strict=True) if not o],
+                [y if math.isfinite(y) else math.nan for y, o in zip(ys, ok, strict=True) if not o],
                 "x", color=color)
         cand = sorted(res.worlds, key=lambda e: e.scale)
         cx = [e.scale * omega0 for e in cand]

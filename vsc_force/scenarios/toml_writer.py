@@ -73,3 +73,36 @@ def dumps(data: Mapping, header: str = "") -> str:
 
     table(data, ())
     return "\n".join(lines) + "\n"
+
+
+def replace_tables(text: str, tables: Mapping[str, Mapping], comment: str = "") -> str:
+    """Scenario TOML text with tables replaced or appended, other lines kept as they are.
+
+    Args:
+        text: The file's text.
+        tables: Header path (``"controller.tuned.vsc"``) to the table's key/value pairs;
+            a table of that header in ``text`` is removed (to the next header), then every
+            table is appended at the end.
+        comment: Comment lines put before the appended tables.
+
+    Returns:
+        The new text (``tomllib`` reads the appended tables as given).
+    """
+    heads = {f"[{path}]" for path in tables}
+    out, skipping = [], False
+    for line in text.splitlines():
+        stripped = line.strip()
+        if stripped.startswith("["):
+            skipping = stripped.split("#", 1)[0].strip() in heads
+        if not skipping:
+            out.append(line)
+    while out and (not out[-1].strip() or out[-1].strip() in
+                   {f"# {c}".strip() for c in comment.splitlines()}):
+        out.pop()
+    out.append("")
+    out += [f"# {line}" if line else "#" for line in comment.splitlines()]
+    for path, table in tables.items():
+        out.append(f"[{path}]")
+        out += [f"{toml_key(k)} = {toml_value(v)}" for k, v in table.items()]
+        out.append("")
+    return "\n".join(out).rstrip("\n") + "\n"

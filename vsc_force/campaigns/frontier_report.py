@@ -1,0 +1,103 @@
+"""What ``vsc-force frontier`` writes: ``frontier.json``, ``frontier.parquet``, ``frontier.png``."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from ..scenarios.results import json_safe
+from ..scenarios.schema import Scenario
+from .runner import ScenarioSource
+from .sampling import Parameter
+from .summary import Acceptance
+
+
+def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
+                   levels: Mapping[float, Mapping], kinds: Sequence[str],
+                   gain_sets: Sequence[str], params: Sequence[Parameter],
+                   acceptance: Acceptance, *, samples: int, seed: int, elapsed: float,
+                   executor, figures: bool) -> dict:
+    """Write the frontier's files into ``root``; return the ``frontier.json`` document."""
+    from .frontier import FRONTIER_LEVEL, _rates, frontier_scale, scale_summary
+
+    scales = sorted(levels)
+    gamma_limit = next((s for s in scales if not levels[s]["gamma_ok"]), None)
+    table = {}
+    for kind in kinds:
+        for gains in gain_sets:
+            key = f"{kind}.{gains}"
+            per = []
+            for s in scales:
+                rows = levels[s]["rows"].get(key, [])
+                per.append({"scale": s, **scale_summary(rows, params, source.spec,
+                                                        acceptance),
+                            "beyond_gamma": kind == "vsc" and not levels[s]["gamma_ok"]})
+            star = frontier_scale(_rates(levels, kind, gains, acceptance))
+            table[key] = {"kind": kind, "gains": gains, "frontier": star, "scales": per}
+    document = json_safe({
+        "scenario": source.spec, "name": base.name, "overrides": list(base.overrides),
+        "samples": samples, "seed": seed, "acceptance": acceptance.__dict__,
+        "frontier_level": FRONTIER_LEVEL,
+        "rule": "s* = the largest scale, of the survived scales from the smallest, whose "
+                "95 % Clopper-Pearson lower end of the pass rate is >= 90 %",
+        "scales": [{"scale": s, "gamma": levels[s]["gamma"],
+                    "gamma_ok": levels[s]["gamma_ok"], "bounds": levels[s]["bounds"],
+                    "bounds_error": levels[s]["bounds_error"],
+                    "box": [{"path": p.path, "nominal": p.nominal, "lo": p.lo, "hi": p.hi}
+                            for p in levels[s]["box"]]} for s in scales],
+        "gamma_limit_scale": gamma_limit,
+        "table": table,
+        "executor": executor.name, "workers": executor.workers, "wall_time": elapsed,
+    })
+    tmp = root / ".frontier.json.tmp"
+    tmp.write_text(json.dumps(document, indent=2) + "\n")
+    os.replace(tmp, root / "frontier.json")
+    for name in ("runs.parquet", "runs.csv"):
+        if (root / name).is_file():
+            shutil.copyfile(root / name, root / name.replace("runs", "frontier"))
+    if figures:
+        with contextlib.suppress(ImportError):  # matplotlib is the extra 'plot'
+            plot_frontier(root / "frontier.png", document)
+    return document
+
+
+def plot_frontier(path: Path, document: Mapping) -> None:
+    """Pass rate against scale, one line per kind and gain set, intervals as bands."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    kinds = sorted({v["kind"] for v in document["table"].values()})
+    for entry in document["table"].values():
+        color = f"C{kinds.index(entry['kind'])}"
+        style = "-" if entry["gains"] == "tuned" else ":"
+        xs = [p["scale"] for p in entry["scales"]]
+        ys = [p["pass_rate"] for p in entry["scales"]]
+        lo = [p["interval_95"][0] for p in entry["scales"]]
+        hi = [p["interval_95"][1] for p in entry["scales"]]
+        star = entry["frontier"]
+        label = f"{entry['kind']} ({entry['gains']} gains), s* = " + (
+            "none" if star is None else f"{star:g}")
+        ax.plot(xs, ys, style, marker="o", color=color, label=label)
+        ax.fill_between(xs, lo, hi, color=color, alpha=0.12 if entry["gains"] == "tuned"
+                        else 0.06)
+    if document["gamma_limit_scale"] is not None:
+        ax.axvline(document["gamma_limit_scale"], color="k", ls="--", lw=1)
+        ax.text(document["gamma_limit_scale"], 0.02, " γ ≥ 1 (Eq. 20)", fontsize=8)
+    ax.axhline(document["frontier_level"], color="grey", lw=0.8)
+    ax.set_xlabel("box scale s (half-widths × s about the nominal point)")
+    ax.set_ylabel("pass rate (95 % Clopper-Pearson band)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"vsc-force frontier {document['name']}: {document['samples']} worlds per "
+                 "scale and kind")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
