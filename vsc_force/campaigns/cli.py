@@ -95,7 +95,8 @@ def _cmd_frontier(args) -> int:
         result = frontier(args.scenario, args.kinds, args.scales, samples=args.samples,
                           seed=args.seed, workers=args.workers, scheduler=args.scheduler,
                           out=args.out, resume=args.resume, overrides=args.set or [],
-                          gain_sets=args.gains, bisect=args.bisect, timeout=args.timeout,
+                          gain_sets=args.gains, bisect=args.bisect,
+                          all_scales=args.all_scales, timeout=args.timeout,
                           figures=not args.no_figures, progress=not args.quiet)
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -135,6 +136,9 @@ def add_frontier_parser(sub) -> argparse.ArgumentParser:
                    help="gain sets per kind (default: tuned own)")
     p.add_argument("--bisect", type=int, default=0, metavar="STEPS",
                    help="bisection steps between each kind's s* and the next scale")
+    p.add_argument("--all-scales", action="store_true",
+                   help="run every kind at every scale (default: not above the first scale "
+                        "a kind does not survive)")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
     p.add_argument("--scheduler", metavar="ADDRESS",

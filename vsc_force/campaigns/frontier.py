@@ -170,6 +170,7 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
              workers: int | None = None, scheduler=None, out: str | Path | None = None,
              resume: bool = False, overrides: Sequence[str] = (),
              gain_sets: Sequence[str] = GAIN_SETS, bisect: int = 0,
+             all_scales: bool = False,
              timeout: float | None = 600.0, figures: bool = True, progress: bool = True,
              executor: Executor | None = None) -> Frontier:
     """Run the frontier of a scenario (module docstring, docs/frontier.md).
@@ -186,7 +187,9 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
         resume: Continue in ``out``, skipping its finished runs.
         overrides: ``KEY=VALUE`` overrides of the scenario.
         gain_sets: ``"tuned"`` and/or ``"own"``.
-        bisect: Bisection steps between a kind's s* and the next scale (tuned gains).
+        bisect: Bisection steps between a kind's s* and the next scale (first gain set).
+        all_scales: Run every kind at every scale; by default a kind and gain set is not
+            run above the first scale it does not survive (s* does not depend on them).
         timeout: Wall-time limit per run [s].
         figures: Write ``frontier.png``.
         progress: Show progress bars.
@@ -238,36 +241,45 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
     runner = _Runner(executor, store, progress, base.name)
     levels: dict[float, dict] = {}
     try:
-        def run_scale(s: float) -> dict:
-            level = _scale_level(base, s, overrides)
-            tasks = []
-            for kind in kinds:
-                for gains in gain_sets:
-                    tasks += _scale_tasks(source, base, level, kind, gains, samples, seed,
-                                          timeout)
+        stopped: set[tuple[str, str]] = set()
+
+        def run_scale(s: float, sets: Sequence[tuple[str, str]]) -> None:
+            level = levels.get(s) or _scale_level(base, s, overrides)
+            level.setdefault("rows", {})
+            tasks = [t for kind, gains in sets
+                     for t in _scale_tasks(source, base, level, kind, gains, samples, seed,
+                                           timeout)]
             rows = runner.run(tasks, f"scale {s:g}: {len(tasks)} runs")
-            level["rows"] = {}
             for t in tasks:
                 row = rows.get((t.tag, t.index))
                 if row is not None:
                     level["rows"].setdefault(_set_key(t.tag), []).append(
                         {**row, "replay_overrides": list(t.base_overrides)})
-            return level
+            levels[s] = level
 
+        every = [(kind, gains) for kind in kinds for gains in gain_sets]
         for s in scales:
-            levels[s] = run_scale(s)
-        for _ in range(max(0, int(bisect))):
+            run_scale(s, [x for x in every if x not in stopped])
+            if not all_scales:  # s* ignores scales above a failed one: do not run them
+                for kind, gains in every:
+                    rows = levels[s]["rows"].get(f"{kind}.{gains}")
+                    if rows is not None and clopper_pearson(
+                            sum(passes(r, acceptance) for r in rows),
+                            len(rows))[0] < FRONTIER_LEVEL:
+                        stopped.add((kind, gains))
+        for _ in range(max(0, int(bisect))):  # between s* and the next scale run
             added = False
             for kind in kinds:
-                rates = _rates(levels, kind, gain_sets[0], acceptance)
+                key = (kind, gain_sets[0])
+                rates = [(x, lo) for x, lo in _rates(levels, kind, gain_sets[0], acceptance)
+                         if f"{kind}.{gain_sets[0]}" in levels[x]["rows"]]
                 star = frontier_scale(rates)
-                above = [s for s, _ in sorted(rates) if star is None or s > star]
-                lo = star if star is not None else None
-                if lo is None or not above:
+                above = [x for x, _ in rates if star is not None and x > star]
+                if star is None or not above:
                     continue
-                mid = 0.5 * (lo + above[0])
-                if mid not in levels:
-                    levels[mid] = run_scale(mid)
+                mid = 0.5 * (star + above[0])
+                if f"{kind}.{gain_sets[0]}" not in levels.get(mid, {}).get("rows", {}):
+                    run_scale(mid, [key])
                     added = True
             if not added:
                 break

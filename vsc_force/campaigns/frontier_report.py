@@ -32,7 +32,9 @@ def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
             key = f"{kind}.{gains}"
             per = []
             for s in scales:
-                rows = levels[s]["rows"].get(key, [])
+                rows = levels[s]["rows"].get(key)
+                if rows is None:
+                    continue  # not run: above the first scale this set did not survive
                 per.append({"scale": s, **scale_summary(rows, params, source.spec,
                                                         acceptance),
                             "beyond_gamma": kind == "vsc" and not levels[s]["gamma_ok"]})

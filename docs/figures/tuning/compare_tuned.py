@@ -1,0 +1,137 @@
+"""Every kind with its tuned and its own gains on every in-contact built-in scenario.
+
+Usage (from the repository root)::
+
+    PYTHONPATH=. python docs/figures/tuning/compare_tuned.py [--jobs 2]
+        [--engines rigid mujoco] [--scenarios NAME ...] [--table-only]
+
+Each built-in in-contact scenario runs, on its own uncertain world and for its full
+duration, every kind that has a ``[controller.tuned.KIND]`` table (written by
+``tune_builtins.py``, i.e. ``vsc-force tune``) with ``controller.gains = "tuned"`` and with
+the scenario's own gains, on the rigid plant and on MuJoCo (explicit friction). Writes
+``comparison.json`` beside this file, prints the Markdown tables of docs/comparison.md
+and the check of the tuned VSC against its own gains (3 times tighter max |e_p|, no worse
+rms(f_true − f_d), torque saturation ≤ 5 %, contact kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from multiprocessing import Pool
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "comparison"))
+sys.path.insert(0, str(HERE))
+
+from common import run  # noqa: E402
+from tune_builtins import IN_CONTACT  # noqa: E402
+
+from vsc_force.exceptions import VscForceError  # noqa: E402
+from vsc_force.scenarios.gains import TUNABLE_KINDS  # noqa: E402
+from vsc_force.scenarios.schema import Scenario  # noqa: E402
+
+OUT = HERE / "comparison.json"
+KEYS = ("max_abs_position_error", "max_abs_position_error_after_reaching",
+        "rms_position_error", "rms_force_error", "rms_true_force_error",
+        "rms_true_force_error_whole_run", "mean_desired_force", "contact_lost",
+        "torque_saturation", "max_torque_ratio", "min_true_force")
+
+
+def tuned_kinds(name: str) -> list[str]:
+    """The kinds with a tuned table in a built-in scenario."""
+    tuned = Scenario.load(name).data["controller"].get("tuned", {})
+    return [k for k in TUNABLE_KINDS if k in tuned]
+
+
+def evaluate(job):
+    """One run: (job, the summary's numbers or the error)."""
+    name, kind, gains, engine = job
+    try:
+        s = run(name, kind, [f"controller.gains={gains}"], engine=engine)
+    except VscForceError as err:
+        return job, {"error": " ".join(str(err).split())[:200]}
+    return job, {k: s.get(k) for k in KEYS}
+
+
+def _mm(x):
+    return "n/a" if x is None else f"{1e3 * x:.3f}"
+
+
+def _n(x, digits: int = 3) -> str:
+    return "n/a" if x is None else f"{x:.{digits}f}"
+
+
+def row(name: str, kind: str, gains: str, s: dict) -> str:
+    """One Markdown row."""
+    if "error" in s:
+        return f"| {name} | {kind} | {gains} | failed: {s['error']} | | | | | |"
+    sat = s.get("torque_saturation")
+    ratio = s["rms_true_force_error"] / s["mean_desired_force"] \
+        if s.get("rms_true_force_error") is not None else None
+    return (f"| {name} | {kind} | {gains} | {_mm(s['max_abs_position_error_after_reaching'])} "
+            f"| {_mm(s['rms_position_error'])} | "
+            f"{_n(s.get('rms_true_force_error'))} | "
+            f"{'n/a' if ratio is None else f'{100 * ratio:.2f} %'} | "
+            f"{'yes' if s['contact_lost'] else 'no'} | "
+            f"{'n/a' if sat is None else f'{100 * sat:.1f} %'} |")
+
+
+HEAD = ("| scenario | controller | gains | max abs e_p after reaching [mm] | rms e_p [mm] | "
+        "rms(f_true − f_d) after reaching [N] | ÷ mean f_d | contact lost | "
+        "samples above a torque limit |\n|---|---|---|---|---|---|---|---|---|")
+
+
+def check_vsc(table: dict) -> list[str]:
+    """The tuned VSC against its own gains, per scenario (rigid plant)."""
+    lines = ["| scenario | max e_p own → tuned [mm] | tighter by | rms e_f,true own → tuned [N] "
+             "| saturation (tuned) | contact (tuned) | met |", "|---|---|---|---|---|---|---|"]
+    for name, rows in table.get("rigid", {}).items():
+        own, tuned = rows.get("vsc own"), rows.get("vsc tuned")
+        if not own or not tuned or "error" in own or "error" in tuned:
+            continue
+        a, b = own["max_abs_position_error_after_reaching"], \
+            tuned["max_abs_position_error_after_reaching"]
+        fa, fb = own["rms_true_force_error"], tuned["rms_true_force_error"]
+        sat = tuned.get("torque_saturation") or 0.0
+        ok = (a is not None and b is not None and b * 3 <= a and fb <= fa * (1 + 1e-9)
+              and sat <= 0.05 and not tuned["contact_lost"])
+        lines.append(f"| {name} | {_mm(a)} → {_mm(b)} | "
+                     f"{'n/a' if not b else f'{a / b:.1f}×'} | {fa:.3f} → {fb:.3f} | "
+                     f"{100 * sat:.1f} % | {'lost' if tuned['contact_lost'] else 'kept'} | "
+                     f"{'yes' if ok else 'no'} |")
+    return lines
+
+
+def main(argv=None) -> int:
+    """Run the table's runs (resuming from comparison.json) and print it."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--engines", nargs="+", default=["rigid", "mujoco"])
+    ap.add_argument("--scenarios", nargs="+", default=list(IN_CONTACT))
+    ap.add_argument("--table-only", action="store_true")
+    args = ap.parse_args(argv)
+    table = json.loads(OUT.read_text()) if OUT.is_file() else {}
+    jobs = [(n, k, g, e) for e in args.engines for n in args.scenarios
+            for k in tuned_kinds(n) for g in ("tuned", "own")
+            if f"{k} {g}" not in table.get(e, {}).get(n, {})]
+    if not args.table_only and jobs:
+        with Pool(args.jobs) as pool:
+            for (n, k, g, e), s in pool.imap_unordered(evaluate, jobs):
+                table.setdefault(e, {}).setdefault(n, {})[f"{k} {g}"] = s
+                OUT.write_text(json.dumps(table, indent=1) + "\n")
+    for engine in args.engines:
+        print(f"\n**{engine}**\n\n{HEAD}")
+        for name in args.scenarios:
+            for key, s in table.get(engine, {}).get(name, {}).items():
+                kind, gains = key.split()
+                print(row(name, kind, gains, s))
+    print("\n**tuned VSC against its own gains (rigid)**\n")
+    print("\n".join(check_vsc(table)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
