@@ -5,7 +5,9 @@ the scenario's smallest K_p), so that the four kinds are searched the same way
 (:func:`gain_table`, docs/tuning.md):
 
 - ``vsc``: K_p = c K_p⁰, K_s = c K_s⁰, K_f = K_f⁰, ε₁ = ε₁⁰ and the boundary layer
-  Δ = max(Δ⁰ / c, 2 Δ_min(c)), where Δ_min(c) is the smallest Δ whose per-sample loop gains
+  Δ = max(Δ⁰ / c, 2 Δ_min(c)) (with a noisy, spiky or quantized force reading
+  Δ = max(Δ⁰, 2 Δ_min(c)): a thinner layer passes the reading's noise into the torque
+  through ε, Eq. 25), where Δ_min(c) is the smallest Δ whose per-sample loop gains
   (Remark 6 and 8 with the sample time, the sensor's delay and filter lags:
   :func:`~vsc_force.control.sampling_checks.sampling_check`) are at their stability limit,
   so that Δ keeps a factor 2 (6 dB) from it; the bounds are recomputed for the box
@@ -25,6 +27,7 @@ no divergence, contact kept, torque above its limit in at most 5 % of the sample
 from __future__ import annotations
 
 import copy
+import hashlib
 import itertools
 import math
 import time
@@ -36,6 +39,7 @@ import numpy as np
 
 from ..control.sampling_checks import sampling_check
 from ..exceptions import CampaignError
+from ..plant.sensor import sensor_from_spec
 from ..scenarios.experiment import build_experiment
 from ..scenarios.gains import TUNABLE_KINDS
 from ..scenarios.schema import Scenario
@@ -194,6 +198,12 @@ def _as_list(value) -> list[float]:
     return [float(x) for x in (value if isinstance(value, list) else [value])]
 
 
+def noisy_reading(base: Scenario) -> bool:
+    """Whether the scenario's force sensor adds noise, spikes or quantization."""
+    spec = sensor_from_spec(base.data["plant"].get("sensor"))
+    return spec.noise_std > 0 or spec.spike_rate_hz > 0 or spec.resolution > 0
+
+
 def gain_table(base: Scenario, kind: str, scale: float, bounds: Mapping | None,
                min_layer: float | None = None) -> dict:
     """The ``[controller.tuned.KIND]`` table of a kind at bandwidth scale c.
@@ -212,7 +222,9 @@ def gain_table(base: Scenario, kind: str, scale: float, bounds: Mapping | None,
                  "Ks": [scale * x for x in _as_list(ctrl["Ks"])],
                  "Kf": _as_list(ctrl["Kf"]),
                  "eps1": float(ctrl["eps1"])}
-        layer = float(ctrl["boundary_layer"]) / scale
+        layer = float(ctrl["boundary_layer"])
+        if not noisy_reading(base):  # a noisy reading keeps the scenario's layer
+            layer /= scale
         if kind == "vsc":
             if min_layer is not None and math.isfinite(min_layer):
                 layer = max(layer, LAYER_MARGIN * min_layer)
@@ -232,8 +244,12 @@ def _min_layer(base: Scenario, overrides: Sequence[str], table: Mapping) -> floa
     return None if check is None else float(check.min_boundary_layer)
 
 
-def _tag(kind: str, step: int, nominal: bool) -> str:
-    return f"{kind}_{'n' if nominal else 'w'}{step:02d}"
+def _tag(kind: str, step: int, nominal: bool, table: Mapping) -> str:
+    """A run's tag: kind, grid step, world set and a digest of the gains (so that
+    ``--resume`` reuses a run only when its gains are the same).
+    """
+    digest = hashlib.sha1(toml_value(table).encode()).hexdigest()[:8]
+    return f"{kind}_{'n' if nominal else 'w'}{step:02d}_{digest}"
 
 
 def check_kinds(kinds: Sequence[str]) -> tuple[str, ...]:
@@ -343,9 +359,10 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
         base_ov = (*pinned, f"controller.kind={kind}",
                    f"controller.tuned.{kind}={toml_value(table)}", "controller.gains=tuned")
         if world is None:
-            return RunTask(source, base_ov, 0, _tag(kind, step, True), nan, nominal, timeout)
-        return RunTask(source, base_ov, world.index, _tag(kind, step, False), world.values,
-                       world.overrides, timeout)
+            return RunTask(source, base_ov, 0, _tag(kind, step, True, table), nan, nominal,
+                           timeout)
+        return RunTask(source, base_ov, world.index, _tag(kind, step, False, table),
+                       world.values, world.overrides, timeout)
 
     tables: dict[tuple[str, int], dict] = {}
     for kind in kinds:
@@ -363,7 +380,7 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
         grid_tasks = [task(k, s, tables[(k, s)], None) for (k, s) in tables]
         rows = runner.run(grid_tasks, "nominal-world grid")
         for (kind, step), table in tables.items():
-            row = rows.get((_tag(kind, step, True), 0))
+            row = rows.get((_tag(kind, step, True, table), 0))
             results[kind].nominal.append(Evaluation(kind, step, GRID[step], table,
                                                     (row,) if row else ()))
         admissible: dict[str, list[int]] = {}
@@ -388,8 +405,8 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
             rows = runner.run(tasks, f"{len(box)} worlds x {len(batch)} gain sets")
             for kind, step in batch:
                 tried[kind].append(step)
-                got = tuple(rows[key] for w in box
-                            if (key := (_tag(kind, step, False), w.index)) in rows)
+                tag = _tag(kind, step, False, tables[(kind, step)])
+                got = tuple(rows[(tag, w.index)] for w in box if (tag, w.index) in rows)
                 results[kind].worlds.append(Evaluation(kind, step, GRID[step],
                                                        tables[(kind, step)], got))
             for kind, res in results.items():

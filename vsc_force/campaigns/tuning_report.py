@@ -21,7 +21,8 @@ from .tuning import GRID, MARGIN_STEPS, Evaluation, KindResult, cost, feasible
 
 PARAMETERIZATION = {
     "vsc": "Kp = c Kp0, Ks = c Ks0, Kf = Kf0, eps1 = eps1_0, boundary_layer = "
-           "max(boundary_layer0 / c, 2 min_boundary_layer(c)); bounds recomputed for the box",
+           "max(boundary_layer0 / c, 2 min_boundary_layer(c)) (a noisy reading: "
+           "max(boundary_layer0, 2 min_boundary_layer(c))); bounds recomputed for the box",
     "nominal": "Kp = c Kp0, Ks = c Ks0, Kf = Kf0 (the VSC law with epsilon = 0)",
     "osc_force": "[controller.osc] scale = c (omega = c Kp, k_I = c min Kp)",
     "impedance": "[controller.impedance] scale = c (every omega_i times c)",

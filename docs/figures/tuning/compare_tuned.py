@@ -34,6 +34,7 @@ from vsc_force.scenarios.gains import TUNABLE_KINDS  # noqa: E402
 from vsc_force.scenarios.schema import Scenario  # noqa: E402
 
 OUT = HERE / "comparison.json"
+CAMPAIGNS = ("ums2_paper", "panda_tilted_plane", "ums2_realistic")
 KEYS = ("max_abs_position_error", "max_abs_position_error_after_reaching",
         "rms_position_error", "rms_force_error", "rms_true_force_error",
         "rms_true_force_error_whole_run", "mean_desired_force", "contact_lost",
@@ -112,6 +113,10 @@ def main(argv=None) -> int:
     ap.add_argument("--engines", nargs="+", default=["rigid", "mujoco"])
     ap.add_argument("--scenarios", nargs="+", default=list(IN_CONTACT))
     ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--campaigns", nargs="*", default=list(CAMPAIGNS), metavar="NAME",
+                    help="scenarios whose box is also run as a campaign of --samples "
+                         "worlds, every tuned kind on the same worlds")
+    ap.add_argument("--samples", type=int, default=64)
     args = ap.parse_args(argv)
     table = json.loads(OUT.read_text()) if OUT.is_file() else {}
     jobs = [(n, k, g, e) for e in args.engines for n in args.scenarios
@@ -130,7 +135,46 @@ def main(argv=None) -> int:
                 print(row(name, kind, gains, s))
     print("\n**tuned VSC against its own gains (rigid)**\n")
     print("\n".join(check_vsc(table)))
+    print("\n**campaigns: the same worlds of each scenario's box for every kind "
+          "(tuned gains)**\n")
+    print("| scenario | controller | passed | 95 % interval | statuses | worst max e_p [mm] |"
+          "\n|---|---|---|---|---|---|")
+    for name in args.campaigns:
+        doc = campaign(name, args.samples, args.jobs, args.table_only)
+        if doc is None:
+            continue
+        for entry in doc["table"].values():
+            p = entry["scales"][0]
+            lo, hi = p["interval_95"]
+            w = p["worst"] or {}
+            print(f"| {name} | {entry['kind']} | {p['passed']}/{p['runs']} | "
+                  f"{100 * lo:.1f}–{100 * hi:.1f} % | "
+                  f"{', '.join(f'{k} {v}' for k, v in p['statuses'].items() if v)} | "
+                  f"{_mm(w.get('max_position_error'))} |")
     return 0
+
+
+def campaign(name: str, samples: int, workers: int, table_only: bool) -> dict | None:
+    """Scale 1 of the frontier (the scenario's own box): every tuned kind, same worlds.
+
+    Runs in ``frontier/NAME`` (resumed), the folder ``vsc-force frontier NAME`` uses.
+    """
+    folder = Path("frontier") / name
+    path = folder / "frontier.json"
+    if path.is_file():  # a frontier already run there: its scale 1
+        doc = json.loads(path.read_text())
+        doc["table"] = {k: {**v, "scales": [p for p in v["scales"] if p["scale"] == 1.0]}
+                        for k, v in doc["table"].items() if k.endswith(".tuned")}
+        done = {v["kind"] for v in doc["table"].values() if v["scales"]}
+        if table_only or (done >= set(tuned_kinds(name)) and doc["samples"] >= samples):
+            return doc
+    if table_only:
+        return None
+    from vsc_force.campaigns.frontier import frontier
+
+    return frontier(name, tuned_kinds(name), [1.0], samples=samples, workers=workers,
+                    out=folder, resume=True, gain_sets=["tuned"], progress=False,
+                    figures=False).document
 
 
 if __name__ == "__main__":
