@@ -245,8 +245,9 @@ def _min_layer(base: Scenario, overrides: Sequence[str], table: Mapping) -> floa
 
 
 def _tag(kind: str, step: int, nominal: bool, table: Mapping) -> str:
-    """A run's tag: kind, grid step, world set and a digest of the gains (so that
-    ``--resume`` reuses a run only when its gains are the same).
+    """A run's tag: kind, grid step, world set and a digest of the gains.
+
+    With the digest ``--resume`` reuses a run only when its gains are the same.
     """
     digest = hashlib.sha1(toml_value(table).encode()).hexdigest()[:8]
     return f"{kind}_{'n' if nominal else 'w'}{step:02d}_{digest}"
