@@ -18,8 +18,9 @@ the scenario's smallest K_p), so that the four kinds are searched the same way
 The search (:func:`tune`): c on the grid 2^(k/2), k = 0 .. 16 (1 to 256) on the nominal world;
 c is admissible when the constraints hold there at c and at 2 c (a 6 dB gain margin); the
 admissible c with the lowest nominal cost (and c = 1, the reference) are run on every
-world (the box's vertices and a seeded Sobol sample); the tuned c is the one that meets the
-constraints on every world with the lowest worst-world cost. The cost of a world is
+world (the box's vertices and a seeded Sobol sample), in rounds, until an admissible c
+above 1 meets the constraints on every world or none is left; the tuned c is the one that
+meets them on every world with the lowest worst-world cost. The cost of a world is
 max |e_p| / 1 mm + rms(f_true − f_d) / (1 % of mean |f_d|) after reaching; its constraints:
 no divergence, contact kept, torque above its limit in at most 5 % of the samples.
 """
@@ -394,8 +395,8 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
         while True:
             batch = []
             for kind, res in results.items():
-                if res.best is not None:
-                    continue
+                if res.best is not None and res.best.step != 0:
+                    continue  # an admissible scale above 1 met every world
                 fresh = [s for s in admissible[kind] if s not in tried[kind]][:candidates]
                 if not tried[kind] and 0 not in fresh:
                     fresh.append(0)  # c = 1, the reference
