@@ -32,10 +32,10 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str):
-    if name == "sweep":  # imported on first use: campaigns pull in scipy.stats, tqdm
-        from .campaigns import sweep
+    if name in ("sweep", "tune", "frontier"):  # imported on first use: campaigns pull in
+        from . import campaigns  # scipy.stats and tqdm
 
-        return sweep
+        return getattr(campaigns, name)
     raise AttributeError(f"module 'vsc_force' has no attribute {name!r}")
 
 
@@ -71,7 +71,9 @@ __all__ = [
     "build_controller",
     "build_experiment",
     "compute_bounds",
+    "frontier",
     "simulate",
     "sweep",
+    "tune",
     "view",
 ]

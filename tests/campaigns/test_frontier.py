@@ -103,3 +103,23 @@ def test_tiny_frontier_end_to_end(tmp_path):
     for entry in doc["table"].values():
         assert [p["runs"] for p in entry["scales"]] == [2, 2]
         assert entry["scales"][0]["worst"]["replay"].startswith("vsc-force run ums2_paper")
+
+
+def _comparable(doc: dict) -> dict:
+    out = {}
+    for key, entry in doc["table"].items():
+        out[key] = [(p["scale"], p["passed"], p["runs"], p["statuses"], p["interval_95"],
+                     p["worst"]["index"], p["worst"]["max_position_error"])
+                    for p in entry["scales"]]
+    return out
+
+
+@pytest.mark.slow
+def test_frontier_on_a_dask_cluster_gives_the_same_table(tmp_path, dask_cluster):
+    args = dict(kinds=["vsc"], scales=[1.0, 2.0], samples=2,
+                overrides=["duration=0.3", "uncertainty={friction = [0.0, 0.2]}"],
+                gain_sets=["own"], progress=False, figures=False)
+    local = frontier("ums2_paper", out=tmp_path / "local", executor=InProcess(), **args)
+    remote = frontier("ums2_paper", out=tmp_path / "dask", scheduler=dask_cluster, **args)
+    assert "Dask" in remote.document["executor"] or "dask" in remote.document["executor"]
+    assert _comparable(local.document) == _comparable(remote.document)

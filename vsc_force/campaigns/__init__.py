@@ -1,5 +1,8 @@
-"""Robustness campaigns over the uncertainty box (``vsc-force sweep``, :func:`sweep`)."""
+"""Robustness campaigns over the uncertainty box: ``vsc-force sweep`` (:func:`sweep`),
+``vsc-force tune`` (:func:`tune`) and ``vsc-force frontier`` (:func:`frontier`)."""
 
 from .campaign import Campaign, sweep
+from .frontier import Frontier, frontier
+from .tuning import Tuning, tune
 
-__all__ = ["Campaign", "sweep"]
+__all__ = ["Campaign", "Frontier", "Tuning", "frontier", "sweep", "tune"]

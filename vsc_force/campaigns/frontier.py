@@ -25,14 +25,21 @@ from ..scenarios.schema import Scenario
 from ..scenarios.toml_writer import toml_value
 from ..scenarios.uncertainty import get_path
 from .executors import Executor, make_executor
+from .frontier_report import (
+    FRONTIER_LEVEL,
+    frontier_scale,
+    pass_rates,
+    scale_summary,
+    write_frontier,
+)
 from .runner import RunTask, ScenarioSource
 from .sampling import Parameter, box_parameters, sample_worlds
-from .summary import Acceptance, clopper_pearson, describe_run, passes
+from .store import CampaignStore
+from .summary import Acceptance, clopper_pearson, passes
+from .tuning_space import BatchRunner, check_kinds, check_out_dir
 
 DEFAULT_SCALES = (1.0, 1.5, 2.0, 3.0, 4.0)
 """Scales run by default."""
-FRONTIER_LEVEL = 0.90
-"""A scale is survived when the 95 % interval's lower end of its pass rate is at least this."""
 GAIN_SETS = ("tuned", "own")
 """The gain sets run per kind: ``controller.gains = "tuned"`` and the scenario's own."""
 _ZERO_NOMINAL = ("friction", "shift", "tilt", "amplitude")
@@ -130,25 +137,6 @@ def box_override(box: Sequence[ScaledParameter]) -> str:
     return "uncertainty=" + toml_value({p.raw: [p.lo, p.hi] for p in box})
 
 
-def frontier_scale(rates: Sequence[tuple[float, float]], level: float = FRONTIER_LEVEL
-                   ) -> float | None:
-    """s*: the largest scale of a run of survived scales from the smallest.
-
-    Args:
-        rates: (scale, lower end of the 95 % interval) in increasing scale.
-        level: The lower end a survived scale needs.
-
-    Returns:
-        s*, or None when the smallest scale is not survived.
-    """
-    best = None
-    for scale, lower in sorted(rates):
-        if lower < level:
-            break
-        best = scale
-    return best
-
-
 def _tuned_vsc_table(base: Scenario, bounds: Mapping) -> dict | None:
     table = base.data["controller"].get("tuned", {}).get("vsc")
     if table is None:
@@ -202,10 +190,6 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
         ScenarioError: The scenario or an override is invalid.
         CampaignError: A bad argument, or ``out`` holds another frontier.
     """
-    from .frontier_report import write_frontier
-    from .store import CampaignStore
-    from .tuning import _check_out, _Runner, check_kinds
-
     kinds = check_kinds(kinds)
     bad = [g for g in gain_sets if g not in GAIN_SETS]
     if bad or not gain_sets:
@@ -230,7 +214,7 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
     params = box_parameters(base)
     acceptance = Acceptance.of(base.data)
     root = Path(out) if out is not None else Path("frontier") / base.name
-    _check_out(root)
+    check_out_dir(root)
     store = CampaignStore(root, params)
     store.open({"scenario": source.spec, "overrides": list(overrides), "seed": int(seed),
                 "method": "frontier", "samples": samples, "kinds": list(kinds),
@@ -238,7 +222,7 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
     started = time.perf_counter()
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
-    runner = _Runner(executor, store, progress, base.name)
+    runner = BatchRunner(executor, store, progress, base.name)
     levels: dict[float, dict] = {}
     try:
         stopped: set[tuple[str, str]] = set()
@@ -271,7 +255,7 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
             added = False
             for kind in kinds:
                 key = (kind, gain_sets[0])
-                rates = [(x, lo) for x, lo in _rates(levels, kind, gain_sets[0], acceptance)
+                rates = [(x, lo) for x, lo in pass_rates(levels, kind, gain_sets[0], acceptance)
                          if f"{kind}.{gain_sets[0]}" in levels[x]["rows"]]
                 star = frontier_scale(rates)
                 above = [x for x, _ in rates if star is not None and x > star]
@@ -338,37 +322,6 @@ def _scale_tasks(source, base: Scenario, level: Mapping, kind: str, gains: str,
     tag = _tag(kind, gains, level["scale"])
     return [RunTask(source, tuple(ov), w.index, tag, w.values, w.overrides, timeout)
             for w in worlds]
-
-
-def _rates(levels: Mapping[float, Mapping], kind: str, gains: str,
-           acceptance: Acceptance) -> list[tuple[float, float]]:
-    out = []
-    for s, level in levels.items():
-        rows = level["rows"].get(f"{kind}.{gains}", [])
-        k = sum(passes(r, acceptance) for r in rows)
-        out.append((s, clopper_pearson(k, len(rows))[0]))
-    return sorted(out)
-
-
-def scale_summary(rows: Sequence[Mapping], params: Sequence[Parameter], spec: str,
-                  acceptance: Acceptance) -> dict:
-    """Pass rate, its 95 % interval, statuses and the worst world of one kind at one scale."""
-    n = len(rows)
-    k = sum(passes(r, acceptance) for r in rows)
-    lo, hi = clopper_pearson(k, n)
-    statuses = {"ok": 0, "lost": 0, "diverged": 0, "timeout": 0, "error": 0}
-    for r in rows:
-        status = r["status"]
-        if status == "ok" and r.get("contact_lost"):
-            status = "lost"
-        statuses[status] = statuses.get(status, 0) + 1
-    from .summary import badness
-
-    worst = max(rows, key=lambda r: (badness(r, acceptance), -r["index"])) if rows else None
-    return {"runs": n, "passed": int(k), "pass_rate": k / n if n else None,
-            "interval_95": [lo, hi], "statuses": statuses,
-            "worst": None if worst is None else describe_run(
-                worst, params, spec, worst["replay_overrides"], acceptance)}
 
 
 __all__ = [

@@ -1,4 +1,8 @@
-"""What ``vsc-force frontier`` writes: ``frontier.json``, ``frontier.parquet``, ``frontier.png``."""
+"""The frontier's verdicts and files.
+
+Pass rates with their intervals, the frontier s*, and ``frontier.json``,
+``frontier.parquet`` and ``frontier.png``.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +17,59 @@ from ..scenarios.results import json_safe
 from ..scenarios.schema import Scenario
 from .runner import ScenarioSource
 from .sampling import Parameter
-from .summary import Acceptance
+from .summary import Acceptance, badness, clopper_pearson, describe_run, passes
+
+FRONTIER_LEVEL = 0.90
+"""A scale is survived when the 95 % interval's lower end of its pass rate is at least this."""
+
+
+def frontier_scale(rates: Sequence[tuple[float, float]], level: float = FRONTIER_LEVEL
+                   ) -> float | None:
+    """s*: the largest scale of a run of survived scales from the smallest.
+
+    Args:
+        rates: (scale, lower end of the 95 % interval) in increasing scale.
+        level: The lower end a survived scale needs.
+
+    Returns:
+        s*, or None when the smallest scale is not survived.
+    """
+    best = None
+    for scale, lower in sorted(rates):
+        if lower < level:
+            break
+        best = scale
+    return best
+
+
+def pass_rates(levels: Mapping[float, Mapping], kind: str, gains: str,
+               acceptance: Acceptance) -> list[tuple[float, float]]:
+    """(scale, lower end of the 95 % interval of the pass rate) of a kind and gain set."""
+    out = []
+    for s, level in levels.items():
+        rows = level["rows"].get(f"{kind}.{gains}", [])
+        k = sum(passes(r, acceptance) for r in rows)
+        out.append((s, clopper_pearson(k, len(rows))[0]))
+    return sorted(out)
+
+
+def scale_summary(rows: Sequence[Mapping], params: Sequence[Parameter], spec: str,
+                  acceptance: Acceptance) -> dict:
+    """Pass rate, its 95 % interval, statuses and the worst world of one kind at one scale."""
+    n = len(rows)
+    k = sum(passes(r, acceptance) for r in rows)
+    lo, hi = clopper_pearson(k, n)
+    statuses = {"ok": 0, "lost": 0, "diverged": 0, "timeout": 0, "error": 0}
+    for r in rows:
+        status = r["status"]
+        if status == "ok" and r.get("contact_lost"):
+            status = "lost"
+        statuses[status] = statuses.get(status, 0) + 1
+    worst = max(rows, key=lambda r: (badness(r, acceptance), -r["index"])) if rows else None
+    return {"runs": n, "passed": int(k), "pass_rate": k / n if n else None,
+            "interval_95": [lo, hi], "statuses": statuses,
+            "worst": None if worst is None else describe_run(
+                worst, params, spec, worst["replay_overrides"], acceptance)}
 
 
 def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
@@ -22,8 +78,6 @@ def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
                    acceptance: Acceptance, *, samples: int, seed: int, elapsed: float,
                    executor, figures: bool) -> dict:
     """Write the frontier's files into ``root``; return the ``frontier.json`` document."""
-    from .frontier import FRONTIER_LEVEL, _rates, frontier_scale, scale_summary
-
     scales = sorted(levels)
     gamma_limit = next((s for s in scales if not levels[s]["gamma_ok"]), None)
     table = {}
@@ -38,7 +92,7 @@ def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
                 per.append({"scale": s, **scale_summary(rows, params, source.spec,
                                                         acceptance),
                             "beyond_gamma": kind == "vsc" and not levels[s]["gamma_ok"]})
-            star = frontier_scale(_rates(levels, kind, gains, acceptance))
+            star = frontier_scale(pass_rates(levels, kind, gains, acceptance))
             table[key] = {"kind": kind, "gains": gains, "frontier": star, "scales": per}
     document = json_safe({
         "scenario": source.spec, "name": base.name, "overrides": list(base.overrides),

@@ -17,7 +17,7 @@ from ..scenarios.toml_writer import dumps
 from .runner import ScenarioSource
 from .sampling import Parameter, World
 from .summary import replay_command
-from .tuning import GRID, MARGIN_STEPS, Evaluation, KindResult, cost, feasible
+from .tuning_space import GRID, MARGIN_STEPS, Evaluation, KindResult, cost, feasible
 
 PARAMETERIZATION = {
     "vsc": "Kp = c Kp0, Ks = c Ks0, Kf = Kf0, eps1 = eps1_0, boundary_layer = "
