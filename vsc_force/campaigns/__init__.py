@@ -1,5 +1,6 @@
 """Robustness campaigns over the uncertainty box: ``vsc-force sweep`` (:func:`sweep`),
-``vsc-force tune`` (:func:`tune`) and ``vsc-force frontier`` (:func:`frontier`)."""
+``vsc-force tune`` (:func:`tune`) and ``vsc-force frontier`` (:func:`frontier`).
+"""
 
 from .campaign import Campaign, sweep
 from .frontier import Frontier, frontier
