@@ -1,5 +1,7 @@
-"""Robustness campaigns over the uncertainty box: ``vsc-force sweep`` (:func:`sweep`),
-``vsc-force tune`` (:func:`tune`) and ``vsc-force frontier`` (:func:`frontier`).
+"""Campaigns over the uncertainty box: sweep, tune and frontier.
+
+``vsc-force sweep`` (:func:`sweep`), ``vsc-force tune`` (:func:`tune`) and
+``vsc-force frontier`` (:func:`frontier`).
 """
 
 from .campaign import Campaign, sweep
