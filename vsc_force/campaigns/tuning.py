@@ -27,6 +27,7 @@ from .tuning_space import (
     GRID,
     LAYER_MARGIN,
     MARGIN_STEPS,
+    MAX_ROUNDS,
     MAX_SATURATION,
     MAX_VERTICES,
     BatchRunner,
@@ -152,7 +153,7 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
                      if ok[e.step] and ok[e.step + MARGIN_STEPS]]
             admissible[kind] = [e.step for e in sorted(steps, key=lambda e: e.worst_cost)]
         tried: dict[str, list[int]] = {kind: [] for kind in kinds}
-        while True:
+        for _ in range(MAX_ROUNDS):
             batch = []
             for kind, res in results.items():
                 if res.best is not None and res.best.step != 0:

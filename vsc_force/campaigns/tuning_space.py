@@ -18,8 +18,8 @@ the scenario's smallest K_p), so that the four kinds are searched the same way
 The search (:func:`tune`): c on the grid 2^(k/2), k = 0 .. 16 (1 to 256) on the nominal world;
 c is admissible when the constraints hold there at c and at 2 c (a 6 dB gain margin); the
 admissible c with the lowest nominal cost (and c = 1, the reference) are run on every
-world (the box's vertices and a seeded Sobol sample), in rounds, until an admissible c
-above 1 meets the constraints on every world or none is left; the tuned c is the one that
+world (the box's vertices and a seeded Sobol sample), in rounds (at most three), until an
+admissible c above 1 meets the constraints on every world or none is left; the tuned c is the one that
 meets them on every world with the lowest worst-world cost. The cost of a world is
 max |e_p| / 1 mm + rms(f_true − f_d) / (1 % of mean |f_d|) after reaching; its constraints:
 no divergence, contact kept, torque above its limit in at most 5 % of the samples.
@@ -61,6 +61,8 @@ FORCE_UNIT = 0.01
 """Force error, as a fraction of mean |f_d|, that costs 1 [-]."""
 MAX_VERTICES = 16
 """Vertices of the box used at most (a seeded subset of a larger box's)."""
+MAX_ROUNDS = 3
+"""Rounds of candidates run on every world at most (each ``candidates`` scales)."""
 LAYER_MARGIN = 2.0
 """Factor between the VSC's boundary layer and its sampling limit Δ_min."""
 

@@ -25,8 +25,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "comparison"))
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "arms"))
 
 from common import run  # noqa: E402
+from make_arms import SCENARIOS as ARMS  # noqa: E402
+from make_arms import natural_errors  # noqa: E402
 from tune_builtins import IN_CONTACT  # noqa: E402
 
 from vsc_force.exceptions import VscForceError  # noqa: E402
@@ -38,7 +41,7 @@ CAMPAIGNS = ("ums2_paper", "panda_tilted_plane", "ums2_realistic")
 KEYS = ("max_abs_position_error", "max_abs_position_error_after_reaching",
         "rms_position_error", "rms_force_error", "rms_true_force_error",
         "rms_true_force_error_whole_run", "mean_desired_force", "contact_lost",
-        "torque_saturation", "max_torque_ratio", "min_true_force")
+        "torque_saturation", "max_torque_ratio", "min_true_force", "tool_max", "angle_max")
 
 
 def tuned_kinds(name: str) -> list[str]:
@@ -51,7 +54,8 @@ def evaluate(job):
     """One run: (job, the summary's numbers or the error)."""
     name, kind, gains, engine = job
     try:
-        s = run(name, kind, [f"controller.gains={gains}"], engine=engine)
+        s = run(name, kind, [f"controller.gains={gains}"], engine=engine,
+                natural=natural_errors if name in ARMS else None)
     except VscForceError as err:
         return job, {"error": " ".join(str(err).split())[:200]}
     return job, {k: s.get(k) for k in KEYS}
@@ -133,6 +137,19 @@ def main(argv=None) -> int:
             for key, s in table.get(engine, {}).get(name, {}).items():
                 kind, gains = key.split()
                 print(row(name, kind, gains, s))
+    print("\n**docs/arms.md** (rigid)\n")
+    print("| scenario | controller | gains | max abs e_p, all Psi [mm] | rms e_p [mm] | max tool "
+          "position error [mm] | max angle error [mrad] | rms(f_true − f_d) [N] | "
+          "contact lost |\n|---|---|---|---|---|---|---|---|---|")
+    for name in ARMS:
+        for key, s in table.get("rigid", {}).get(name, {}).items():
+            if "error" in s:
+                continue
+            kind, gains = key.split()
+            print(f"| {name} | {kind} | {gains} | {_mm(s['max_abs_position_error'])} | "
+                  f"{_mm(s['rms_position_error'])} | {_mm(s.get('tool_max'))} | "
+                  f"{_mm(s.get('angle_max'))} | {_n(s.get('rms_true_force_error'))} | "
+                  f"{'yes' if s['contact_lost'] else 'no'} |")
     print("\n**tuned VSC against its own gains (rigid)**\n")
     print("\n".join(check_vsc(table)))
     print("\n**campaigns: the same worlds of each scenario's box for every kind "
