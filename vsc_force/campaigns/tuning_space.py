@@ -19,8 +19,8 @@ The search (:func:`tune`): c on the grid 2^(k/2), k = 0 .. 16 (1 to 256) on the 
 c is admissible when the constraints hold there at c and at 2 c (a 6 dB gain margin); the
 admissible c with the lowest nominal cost (and c = 1, the reference) are run on every
 world (the box's vertices and a seeded Sobol sample), in rounds (at most three), until an
-admissible c above 1 meets the constraints on every world or none is left; the tuned c is the one that
-meets them on every world with the lowest worst-world cost. The cost of a world is
+admissible c above 1 meets the constraints on every world or none is left; the tuned c is
+the one that meets them on every world with the lowest worst-world cost. The cost of a world is
 max |e_p| / 1 mm + rms(f_true − f_d) / (1 % of mean |f_d|) after reaching; its constraints:
 no divergence, contact kept, torque above its limit in at most 5 % of the samples.
 """
