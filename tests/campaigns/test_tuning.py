@@ -65,6 +65,8 @@ def test_vsc_parameterization_scales_kp_ks_and_the_layer_with_its_sampling_floor
     nominal = gain_table(base, "nominal", 2.0, {"gamma": 0.3})
     assert "bounds" not in nominal and nominal["Kp"] == [40.0]
     assert gain_table(base, "osc_force", 8.0, None) == {"scale": 8.0}
+    arm = gain_table(Scenario.load("panda_tilted_plane"), "vsc", 2.0, None)
+    assert arm["Kp"] == 40.0 and arm["Ks"] == 20.0 and arm["Kf"] == 0.2  # numbers stay numbers
     assert GRID[0] == 1.0 and GRID[2] == pytest.approx(2.0)
 
 

@@ -180,8 +180,11 @@ def box_worlds(base: Scenario, params: Sequence[Parameter], samples: int,
     return worlds
 
 
-def _as_list(value) -> list[float]:
-    return [float(x) for x in (value if isinstance(value, list) else [value])]
+def _scaled(value, scale: float):
+    """A gain (a number, or one per row) times ``scale``, in the same form."""
+    if isinstance(value, list):
+        return [scale * float(x) for x in value]
+    return scale * float(value)
 
 
 def noisy_reading(base: Scenario) -> bool:
@@ -204,9 +207,9 @@ def gain_table(base: Scenario, kind: str, scale: float, bounds: Mapping | None,
     ctrl = base.data["controller"]
     if kind in ("vsc", "nominal"):
         table = {"scale": float(scale),
-                 "Kp": [scale * x for x in _as_list(ctrl["Kp"])],
-                 "Ks": [scale * x for x in _as_list(ctrl["Ks"])],
-                 "Kf": _as_list(ctrl["Kf"]),
+                 "Kp": _scaled(ctrl["Kp"], scale),
+                 "Ks": _scaled(ctrl["Ks"], scale),
+                 "Kf": _scaled(ctrl["Kf"], 1.0),
                  "eps1": float(ctrl["eps1"])}
         layer = float(ctrl["boundary_layer"])
         if not noisy_reading(base):  # a noisy reading keeps the scenario's layer
