@@ -109,6 +109,9 @@ def _cmd_frontier(args) -> int:
         print(f"  warning: gamma < 1 (Eq. 20) stops holding at s = "
               f"{doc['gamma_limit_scale']:g}; the VSC's guarantees do not cover the scales "
               "from there on")
+    if doc["not_tuned"]:
+        print(f"  warning: no tuned gains for {doc['not_tuned']} (vsc-force tune found no "
+              "scale meeting the constraints, or was not run): their tuned rows are left out")
     for key, entry in doc["table"].items():
         rates = "  ".join(
             f"{p['scale']:g}: {p['passed']}/{p['runs']} [{p['interval_95'][0]:.0%}, "

@@ -205,11 +205,12 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
         scaled_box(base, s)  # a bad scale fails here, before any run
     scales = sorted({float(s) for s in scales})
     tuned_kinds = set(base.data["controller"].get("tuned", {}))
+    not_tuned: list[str] = []
     if "tuned" in gain_sets:
-        missing = [k for k in kinds if k not in tuned_kinds]
-        if missing:
+        not_tuned = [k for k in kinds if k not in tuned_kinds]
+        if len(not_tuned) == len(kinds) and list(gain_sets) == ["tuned"]:
             raise CampaignError(
-                f"{base.name} has no tuned gains for {missing} ([controller.tuned.KIND]); "
+                f"{base.name} has no tuned gains for {not_tuned} ([controller.tuned.KIND]); "
                 "run `vsc-force tune` and pass its tuned.toml, or use --gains own")
     params = box_parameters(base)
     acceptance = Acceptance.of(base.data)
@@ -241,7 +242,8 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
                         {**row, "replay_overrides": list(t.base_overrides)})
             levels[s] = level
 
-        every = [(kind, gains) for kind in kinds for gains in gain_sets]
+        every = [(kind, gains) for kind in kinds for gains in gain_sets
+                 if not (gains == "tuned" and kind in not_tuned)]
         for s in scales:
             run_scale(s, [x for x in every if x not in stopped])
             if not all_scales:  # s* ignores scales above a failed one: do not run them
@@ -274,7 +276,7 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
     document = write_frontier(root, source, base, levels, kinds, gain_sets, params,
                               acceptance, samples=samples, seed=seed,
                               elapsed=time.perf_counter() - started, executor=executor,
-                              figures=figures)
+                              figures=figures, not_tuned=not_tuned)
     return Frontier(out=root, document=document)
 
 

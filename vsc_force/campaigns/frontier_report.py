@@ -76,13 +76,15 @@ def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
                    levels: Mapping[float, Mapping], kinds: Sequence[str],
                    gain_sets: Sequence[str], params: Sequence[Parameter],
                    acceptance: Acceptance, *, samples: int, seed: int, elapsed: float,
-                   executor, figures: bool) -> dict:
+                   executor, figures: bool, not_tuned: Sequence[str] = ()) -> dict:
     """Write the frontier's files into ``root``; return the ``frontier.json`` document."""
     scales = sorted(levels)
     gamma_limit = next((s for s in scales if not levels[s]["gamma_ok"]), None)
     table = {}
     for kind in kinds:
         for gains in gain_sets:
+            if gains == "tuned" and kind in not_tuned:
+                continue
             key = f"{kind}.{gains}"
             per = []
             for s in scales:
@@ -106,6 +108,7 @@ def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
                     "box": [{"path": p.path, "nominal": p.nominal, "lo": p.lo, "hi": p.hi}
                             for p in levels[s]["box"]]} for s in scales],
         "gamma_limit_scale": gamma_limit,
+        "not_tuned": list(not_tuned),
         "table": table,
         "executor": executor.name, "workers": executor.workers, "wall_time": elapsed,
     })
