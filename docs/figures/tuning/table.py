@@ -15,6 +15,10 @@ def _mm(x):
     return "n/a" if x is None else f"{1e3 * x:.3f}"
 
 
+def _n(x):
+    return "n/a" if x is None else f"{x:.3f}"
+
+
 def main() -> None:
     """Print one row per scenario and kind."""
     data = json.loads((HERE / "tuned.json").read_text())
@@ -31,7 +35,7 @@ def main() -> None:
                 return "fails" if x is None or x.get("worst_cost") is None \
                     else f"{x['worst_cost']:.3g}"
 
-            def col(key, fmt):
+            def col(key, fmt, best=best, ref=ref):
                 a = None if best is None else best.get(key)
                 b = None if ref is None else ref.get(key)
                 return f"{fmt(a)} / {fmt(b)}"
@@ -44,7 +48,7 @@ def main() -> None:
             print(f"| {name} | {kind} | {scale} | "
                   f"{cost(best) if best else 'fails'} / {cost(ref)} | "
                   f"{col('max_max_position_error', _mm)} | "
-                  f"{col('max_rms_true_force_error', lambda x: 'n/a' if x is None else f'{x:.3f}')} "
+                  f"{col('max_rms_true_force_error', _n)} "
                   f"| {certs} |")
 
 
