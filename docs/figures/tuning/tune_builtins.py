@@ -37,6 +37,14 @@ def comment(kinds) -> str:
             "Selected with --set controller.gains=tuned; the gains above stay the default.")
 
 
+def entry(doc: dict) -> dict:
+    """A tuning's ``tuning.json`` document reduced to what the docs' tables read."""
+    return {"settings": SETTINGS, "wall_time": doc["wall_time"], "bounds": doc["bounds"],
+            "kinds": {k: {"tuned": v["tuned"], "reference": v["reference"],
+                          "certificates": v["certificates"], "candidates": v["candidates"]}
+                      for k, v in doc["kinds"].items()}}
+
+
 def main() -> None:
     """Tune the scenarios asked for; with --write store their tables."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -45,19 +53,22 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="tuning", help="folder of the tunings' runs")
     ap.add_argument("--write", action="store_true", help="store the tables in the TOMLs")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="only rebuild tuned.json from the tunings' folders")
     args = ap.parse_args()
     summary_path = HERE / "tuned.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    if args.summary_only:  # tuned.json from the tunings' folders, nothing run
+        summary = {}
+        for name in args.scenarios:
+            path = Path(args.out) / name / "tuning.json"
+            if path.is_file():
+                summary[name] = entry(json.loads(path.read_text()))
+        summary_path.write_text(json.dumps(summary, indent=1) + "\n")
+        return
     for name in args.scenarios:
         result = tune(name, args.kinds, workers=args.workers, out=Path(args.out) / name,
                       resume=True, **SETTINGS)
         doc = result.document
-        summary[name] = {"settings": SETTINGS, "wall_time": doc["wall_time"],
-                         "bounds": doc["bounds"], "kinds": {
-                             k: {"tuned": v["tuned"], "reference": v["reference"],
-                                 "certificates": v["certificates"],
-                                 "candidates": v["candidates"]}
-                             for k, v in doc["kinds"].items()}}
         tables = {f"controller.tuned.{k}": r.best.table
                   for k, r in result.results.items() if r.best is not None}
         line = ", ".join(f"{k} c={r.best.scale:.3g}" if r.best else f"{k} none"
@@ -68,6 +79,10 @@ def main() -> None:
             text = path.read_text(encoding="utf-8")
             path.write_text(replace_tables(text, tables, comment(args.kinds)),
                             encoding="utf-8")
+            summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+            old = summary.get(name, {}).get("kinds", {})
+            summary[name] = entry(doc)
+            summary[name]["kinds"] = {**old, **summary[name]["kinds"]}
             summary_path.write_text(json.dumps(summary, indent=1) + "\n")
 
 
