@@ -5,13 +5,15 @@ point (:func:`scaled_box`): the distance of each end from the nominal value is m
 by s, then clipped where the quantity must stay physical. At each scale the same seeded
 Sobol worlds of the scaled box are run by every kind, with its tuned gains
 (``controller.gains = "tuned"``) and with its own; for the VSC the robust bounds are
-recomputed for the scaled box (Remark 1) and γ < 1 (Eq. 20) is checked. A kind's frontier
+recomputed for the scaled box (Remark 1) and γ < 1 (Eq. 20) is checked, and the tuned
+VSC's boundary layer follows the tuner's rule with them (:func:`tuned_vsc_table`). A kind's frontier
 s* is the largest scale whose pass rate has a 95 % Clopper-Pearson lower end ≥ 90 %
 (scales above a failing one do not count).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -36,7 +38,7 @@ from .runner import RunTask, ScenarioSource
 from .sampling import Parameter, box_parameters, sample_worlds
 from .store import CampaignStore
 from .summary import Acceptance, clopper_pearson, passes
-from .tuning_space import BatchRunner, check_kinds, check_out_dir
+from .tuning_space import LAYER_MARGIN, BatchRunner, check_kinds, check_out_dir, min_layer
 
 DEFAULT_SCALES = (1.0, 1.5, 2.0, 3.0, 4.0)
 """Scales run by default."""
@@ -137,11 +139,22 @@ def box_override(box: Sequence[ScaledParameter]) -> str:
     return "uncertainty=" + toml_value({p.raw: [p.lo, p.hi] for p in box})
 
 
-def _tuned_vsc_table(base: Scenario, bounds: Mapping) -> dict | None:
+def tuned_vsc_table(base: Scenario, bounds: Mapping) -> dict | None:
+    """The tuned VSC table for a scaled box: its bounds, and the tuner's layer rule.
+
+    The bounds are the scaled box's (Remark 1); the boundary layer is the tuned one or,
+    where the larger ε of the wider box needs more, twice the sampling limit Δ_min of
+    :func:`~vsc_force.campaigns.tuning_space.min_layer` (the tuner's rule, Remark 6).
+    None when the scenario has no tuned VSC table.
+    """
     table = base.data["controller"].get("tuned", {}).get("vsc")
     if table is None:
         return None
-    return {**table, "bounds": dict(bounds)}
+    table = {**table, "bounds": dict(bounds)}
+    floor = min_layer(base, [], table)
+    if floor is not None and math.isfinite(floor):
+        table["boundary_layer"] = max(float(table["boundary_layer"]), LAYER_MARGIN * floor)
+    return table
 
 
 @dataclass
@@ -281,13 +294,18 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
 
 
 def _set_key(tag: str) -> str:
-    """``KIND.GAINS`` of a frontier run tag ``KIND_GAINS_sNNN``."""
-    kind, gains, _ = tag.rsplit("_", 2)
+    """``KIND.GAINS`` of a frontier run tag ``KIND_GAINS_sNNNNNN_DIGEST``."""
+    kind, gains, _, _ = tag.rsplit("_", 3)
     return f"{kind}.{gains}"
 
 
-def _tag(kind: str, gains: str, scale: float) -> str:
-    return f"{kind}_{gains}_s{round(scale * 1000):06d}"
+def _tag(kind: str, gains: str, scale: float, overrides: Sequence[str]) -> str:
+    """A run's tag: kind, gain set, scale and a digest of the overrides it runs with.
+
+    With the digest ``--resume`` reuses a run only when its overrides are the same.
+    """
+    digest = hashlib.sha1("\n".join(overrides).encode()).hexdigest()[:8]
+    return f"{kind}_{gains}_s{round(scale * 1000):06d}_{digest}"
 
 
 def _scale_level(base: Scenario, s: float, overrides: Sequence[str]) -> dict:
@@ -320,8 +338,8 @@ def _scale_tasks(source, base: Scenario, level: Mapping, kind: str, gains: str,
         ov.append(f"controller.bounds={toml_value(level['bounds'])}")
         if kind == "vsc" and gains == "tuned":
             ov.append("controller.tuned.vsc="
-                      f"{toml_value(_tuned_vsc_table(base, level['bounds']))}")
-    tag = _tag(kind, gains, level["scale"])
+                      f"{toml_value(tuned_vsc_table(base, level['bounds']))}")
+    tag = _tag(kind, gains, level["scale"], ov)
     return [RunTask(source, tuple(ov), w.index, tag, w.values, w.overrides, timeout)
             for w in worlds]
 
