@@ -133,24 +133,29 @@ def plot_frontier(path: Path, document: Mapping) -> None:
 
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     kinds = sorted({v["kind"] for v in document["table"].values()})
-    for entry in document["table"].values():
+    entries = list(document["table"].values())
+    markers = "osD^v"
+    for i, entry in enumerate(entries):
         color = f"C{kinds.index(entry['kind'])}"
         style = "-" if entry["gains"] == "tuned" else ":"
-        xs = [p["scale"] for p in entry["scales"]]
+        shift = 1.0 + 0.012 * (i - (len(entries) - 1) / 2)  # overlapping lines stay visible
+        xs = [p["scale"] * shift for p in entry["scales"]]
         ys = [p["pass_rate"] for p in entry["scales"]]
         lo = [p["interval_95"][0] for p in entry["scales"]]
         hi = [p["interval_95"][1] for p in entry["scales"]]
         star = entry["frontier"]
         label = f"{entry['kind']} ({entry['gains']} gains), s* = " + (
             "none" if star is None else f"{star:g}")
-        ax.plot(xs, ys, style, marker="o", color=color, label=label)
+        ax.plot(xs, ys, style, marker=markers[kinds.index(entry["kind"]) % len(markers)],
+                color=color, label=label, alpha=0.85)
         ax.fill_between(xs, lo, hi, color=color, alpha=0.12 if entry["gains"] == "tuned"
                         else 0.06)
     if document["gamma_limit_scale"] is not None:
         ax.axvline(document["gamma_limit_scale"], color="k", ls="--", lw=1)
         ax.text(document["gamma_limit_scale"], 0.02, " γ ≥ 1 (Eq. 20)", fontsize=8)
     ax.axhline(document["frontier_level"], color="grey", lw=0.8)
-    ax.set_xlabel("box scale s (half-widths × s about the nominal point)")
+    ax.set_xlabel("box scale s (half-widths × s about the nominal point; lines offset "
+                  "slightly to stay visible)")
     ax.set_ylabel("pass rate (95 % Clopper-Pearson band)")
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(f"vsc-force frontier {document['name']}: {document['samples']} worlds per "
