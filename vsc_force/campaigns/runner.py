@@ -147,7 +147,9 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
         "min_force": _num(summary.get("min_force")),
         "contact_lost": bool(summary.get("contact_lost")),
         "diverged": False,
-        "torque_saturation": torque_saturation(tau, robot),
+        "torque_saturation": (_num(summary["torque_saturated_fraction"])
+                              if summary.get("torque_saturated_fraction") is not None
+                              else torque_saturation(tau, robot)),  # τ recorded clipped
         "max_abs_torque": _num(summary.get("max_abs_torque")),
         "reaching_time": _num(summary.get("reaching_time")),
         "rms_true_force_error": _num(summary.get("rms_true_force_error")),

@@ -283,7 +283,11 @@ def simulate(experiment: Experiment, duration: float | None = None,
     scenario = copy.deepcopy(sc.data)  # as run: a URDF path resolved (builders.robot_model_path)
     scenario["robot"]["model"] = robot_model_path(scenario["robot"]["model"], sc.base_dir)
     info.update(realism.summary())
-    info["torque_saturation"] = saturation_fraction(rec["tau"], realism.torque_limits)
+    # The recorded τ is the controller's output after the conditioning stage clipped it:
+    # the fraction of clipped samples is the stage's count (torque_saturated_fraction).
+    info["torque_saturation"] = info.get("torque_saturated_fraction",
+                                         saturation_fraction(rec["tau"],
+                                                             realism.torque_limits))
     info["run_warnings"] = realism.warnings()
     if run is not None:
         info.update(run.summary(rec, [_event_dict(e) for e in plant.events]))

@@ -58,11 +58,13 @@ def main() -> None:
     args = ap.parse_args()
     summary_path = HERE / "tuned.json"
     if args.summary_only:  # tuned.json from the tunings' folders, nothing run
-        summary = {}
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
         for name in args.scenarios:
             path = Path(args.out) / name / "tuning.json"
             if path.is_file():
-                summary[name] = entry(json.loads(path.read_text()))
+                new = entry(json.loads(path.read_text()))
+                old = summary.get(name, {}).get("kinds", {})
+                summary[name] = {**new, "kinds": {**old, **new["kinds"]}}
         summary_path.write_text(json.dumps(summary, indent=1) + "\n")
         return
     for name in args.scenarios:
