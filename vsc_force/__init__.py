@@ -8,6 +8,7 @@ the layer it belongs to: :mod:`vsc_force.model`, :mod:`vsc_force.control`,
 """
 
 from .control.bounds import RobustBounds, compute_bounds
+from .control.conditioning import ConditionedController, condition
 from .control.controller import Gains, VscController, build_controller
 from .exceptions import ScenarioError, VscForceError
 from .model.coordinates import (
@@ -16,6 +17,7 @@ from .model.coordinates import (
     PositionCoordinate,
     RpyCoordinate,
 )
+from .model.default_psi import default_coordinates
 from .model.disturbances import ConstantDisturbance, SineDisturbance
 from .model.forces import ForceSelection
 from .model.robot import Robot
@@ -41,6 +43,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "Circle",
+    "ConditionedController",
     "Constant",
     "ConstantDisturbance",
     "ConstraintCoordinates",
@@ -69,6 +72,8 @@ __all__ = [
     "VscForceError",
     "__version__",
     "build_controller",
+    "condition",
+    "default_coordinates",
     "build_experiment",
     "compute_bounds",
     "simulate",

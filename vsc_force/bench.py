@@ -179,7 +179,7 @@ def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
     from .control.controller import VscController
 
     ex = case.experiment
-    ctrl = ex.controller
+    ctrl = ex.law or ex.controller  # the bare law (the stage is timed as the loop)
     model_hat = ctrl.coordinates.robot.model
     fid = ctrl.coordinates.frame_id
     sc = ex.scenario

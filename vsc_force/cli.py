@@ -56,26 +56,40 @@ def _fmt(value, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
 
 
 def print_summary(summary: dict, out=None) -> None:
-    """Print the short summary of a run."""
+    """Print the short summary of a run: the true force first, then the reading's.
+
+    The reaching time (Eq. 26) and Theorem 2 lines belong to the VSC law only.
+    """
     out = sys.stdout if out is None else out
     s = summary
+    kind = s.get("controller_kind", "vsc")
     lines = [
         f"scenario {s['scenario']}: {s['duration']:g} s at {1e3 * s['sample_time']:g} ms "
-        f"({s.get('controller_kind', 'vsc')}), wall time {s['wall_time']:.2f} s",
+        f"({kind}), wall time {s['wall_time']:.2f} s"
+        + (f" (+ bounds {s['bounds_time']:.2f} s)" if s.get("bounds_time") else ""),
+    ]
+    if "rms_true_force_error" in s or "max_true_force_error" in s:
+        lines.append(f"  true force error  rms {_fmt(s.get('rms_true_force_error'), ' N')}, "
+                     f"max {_fmt(s.get('max_true_force_error'), ' N')}; min true force "
+                     f"{_fmt(s.get('min_true_force'), ' N')}")
+    lines += [
         f"  position error  max {_fmt(s['max_abs_position_error'], ' mm', 1e3)}, after "
         f"reaching {_fmt(s['max_abs_position_error_after_reaching'], ' mm', 1e3)}, rms "
         f"{_fmt(s['rms_position_error'], ' mm', 1e3)}",
-        f"  force error     max {_fmt(s['max_abs_force_error'], ' N')}, rms "
-        f"{_fmt(s['rms_force_error'], ' N')}; min force {_fmt(s['min_force'], ' N')}",
+        f"  reading error   max {_fmt(s['max_abs_force_error'], ' N')}, rms "
+        f"{_fmt(s['rms_force_error'], ' N')}; min reading {_fmt(s['min_force'], ' N')}",
         f"  contact lost {s['contact_lost']}, events {len(s['events'])}, max |Phi| "
-        f"{_fmt(s['max_constraint_residual'], ' m', 1, 3)}",
-        f"  reaching time {_fmt(s['reaching_time'], ' s')} (bound Eq. 26: "
-        f"{_fmt(s['reaching_time_bound'], ' s')})",
+        f"{_fmt(s['max_constraint_residual'], ' m', 1, 3)}"
+        + (f", torque saturated {100 * s['torque_saturation']:.3g} % of samples"
+           if isinstance(s.get("torque_saturation"), int | float) else ""),
     ]
-    cert = s.get("contact_certificate")
-    if cert:
-        lines.append(f"  Theorem 2: {'holds' if cert['holds'] else 'not certified'} "
-                     f"(c6 = {cert['c6']:.4g}, c5_max = {_fmt(cert['c5_max'], ' N')})")
+    if kind == "vsc":
+        lines.append(f"  reaching time {_fmt(s['reaching_time'], ' s')} (bound Eq. 26: "
+                     f"{_fmt(s['reaching_time_bound'], ' s')})")
+        cert = s.get("contact_certificate")
+        if cert:
+            lines.append(f"  Theorem 2: {'holds' if cert['holds'] else 'not certified'} "
+                         f"(c6 = {cert['c6']:.4g}, c5_max = {_fmt(cert['c5_max'], ' N')})")
     print("\n".join(lines), file=out)
 
 
@@ -199,9 +213,12 @@ def _cmd_run(args) -> int:
     progress = None if args.quiet else _progress_printer(scenario.name)
     result = simulate(experiment, progress=progress)
     result.save(out)
-    print_summary(result.summary())
-    for warning in result.info.get("run_warnings", []):
-        print(f"warning: {warning}", file=sys.stderr)
+    summary = result.summary()
+    print_summary(summary)
+    from .scenarios.run_warnings import run_warnings
+
+    for warning in [*result.info.get("run_warnings", []), *run_warnings(summary)]:
+        print(f"vsc-force: warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
     status = result.info.get("approach_status")
     if status not in (None, "touched"):  # [approach] (issue 15)

@@ -14,7 +14,7 @@ value before the step (conditional integration). Defaults: range = 2 max|f_d| + 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -271,3 +271,69 @@ class ConditionedController:
             return {}
         return {"force_loop_damping": {"kind": d.spec.kind, "gain": d.gain.tolist(),
                                        "normal_damping_rule": d.normal_damping.tolist()}}
+
+
+DEFAULT_HORIZON = 60.0
+"""Time span over which f_d(t) is sampled for the default reading range [s]."""
+
+
+def condition(controller, force_input: Mapping | ForceInputSpec | None = None,
+              torque_limits: str | Sequence[float] | None = "urdf",
+              sample_time: float | None = None,
+              horizon: float = DEFAULT_HORIZON) -> ConditionedController:
+    """The controller behind the input stage and the torque limits ``simulate`` uses.
+
+    The defaults are the scenario's (module docstring): the reading range
+    2 max|f_d| + 10 N (f_d sampled over [0, horizon]), one held sample, ∫e_f clamped to
+    Δ/K_f and held while the torque saturates, the URDF's effort limits.
+
+    Args:
+        controller: A :class:`~vsc_force.control.controller.VscController` (or a baseline
+            with the same ``step``).
+        force_input: The keys of ``[controller.force_input]`` (docs/scenarios.md) or a
+            :class:`ForceInputSpec`; None: the defaults.
+        torque_limits: ``"urdf"`` (the estimated model's effort limits), ``"none"``, None
+            (no limits) or nv limits [N or N m].
+        sample_time: T_s [s]; needed by ``filter_hz`` and ``damping``.
+        horizon: Time over which f_d(t) is sampled for the default range [s].
+
+    Raises:
+        InvalidInput: A bad key or value (named), or a filter or damping without
+            ``sample_time``.
+    """
+    if isinstance(controller, ConditionedController):
+        raise InvalidInput("condition: the controller is already conditioned; pass its "
+                           "bare law (controller.controller)")
+    robot = controller.coordinates.robot
+    if isinstance(force_input, ForceInputSpec):
+        spec = force_input
+    else:
+        times = np.linspace(0.0, real(horizon, "horizon", positive=True), 4001)
+        f_d = np.array([controller.force_trajectory(float(t))[0] for t in times])
+        g = controller.gains
+        try:
+            spec = force_input_from_spec(dict(force_input or {}), controller.m,
+                                         f_d.min(axis=0), f_d.max(axis=0), g.Kf,
+                                         g.boundary_layer, key="force_input",
+                                         switching=controller.kind == "vsc")
+        except ScenarioError as err:
+            raise InvalidInput(str(err)) from None
+    needs_ts = spec.filter_hz > 0.0 or spec.damping.on
+    if sample_time is None:
+        if needs_ts:
+            raise InvalidInput("force_input: filter_hz and damping need sample_time [s]; "
+                               "pass sample_time=T_s")
+        sample_time = 0.0
+    else:
+        sample_time = real(sample_time, "sample_time", positive=True)
+    if torque_limits is None:
+        limits = None
+    else:
+        from ..plant.actuators import torque_limits_from_spec
+
+        try:
+            limits = torque_limits_from_spec(torque_limits if isinstance(torque_limits, str)
+                                             else list(torque_limits), robot, "torque_limits")
+        except ScenarioError as err:
+            raise InvalidInput(str(err)) from None
+    return ConditionedController(controller, spec, limits, float(sample_time))

@@ -10,7 +10,7 @@ one). docs/theory.md derives the law and maps each equation to its code.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -194,6 +194,24 @@ class VscController:
         """Which implementation :meth:`step` runs: ``"compiled"`` or ``"numpy"``."""
         return "numpy" if self._fast is None else "compiled"
 
+    def force_reading(self, q: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """The reading f = T(x) F (Eq. 4) of a world contact force F at configuration q.
+
+        T is the controller's own force selection at the contact point p(q), on the
+        estimated surfaces (the rows the law compares with f_d).
+
+        Args:
+            q: Configuration (nq).
+            F: Contact force on the tool in world coordinates (3) [N].
+
+        Returns:
+            f (m) [N].
+        """
+        c = self._coordinates
+        F = vector(F, "F", 3)
+        p = c.robot.frame_position(np.asarray(q, dtype=float), c.frame_id)
+        return self._force_selection.matrix_at(c.surfaces, p) @ F
+
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Clear the force integral ∫e_f, the sample clock and the log."""
@@ -304,8 +322,54 @@ def build_controller(coordinates: ConstraintCoordinates, force_selection: ForceS
                      bounds: RobustBounds, *, Kf: Sequence[float] | float,
                      Kp: Sequence[float] | float, Ks: Sequence[float] | float, eps1: float,
                      boundary_layer: float, kind: str = "vsc",
-                     jit: bool | None = None) -> VscController:
-    """Convenience constructor that checks and broadcasts the gains."""
+                     jit: bool | None = None, conditioned: bool = True,
+                     force_input: Mapping | None = None,
+                     torque_limits: str | Sequence[float] | None = "urdf",
+                     sample_time: float | None = None):
+    """The controller for a loop of your own: by default the conditioned one ``simulate`` runs.
+
+    With ``conditioned=True`` (the default) the law of Eq. (23) sits behind the input stage
+    of :func:`~vsc_force.control.conditioning.condition`: a reading outside its range
+    (2 max|f_d| + 10 N) is held for one sample then clamped, ∫e_f is clamped to Δ/K_f and
+    held while the torque saturates, and τ is clipped to the URDF's effort limits. The
+    result has the same ``step(t, q, v, f)`` and exposes the law's attributes (``log``,
+    ``gains``, ``force_reading``, ...); its ``controller`` is the bare law. A spiky reading
+    fed to the bare law (``conditioned=False``) goes straight into ε of Eq. (25) and into
+    ∫e_f, which can throw the robot off the surface: ask for it only on purpose.
+
+    Args:
+        coordinates: Constraint coordinates on the estimated model and surfaces (Ĵ_q).
+        force_selection: The reading's selection T (Eq. 4).
+        position_trajectory: r_pd(t) (nv - m).
+        force_trajectory: f_d(t) (m) [N].
+        bounds: Robust bounds (Eq. 14, 20).
+        Kf: K_f, one number or m [1/s].
+        Kp: K_p, one number or nv - m [1/s].
+        Ks: K_s, one number or nv.
+        eps1: ε1 of Eq. (25).
+        boundary_layer: Δ of Remark 6.
+        kind: ``"vsc"``, ``"nominal"`` or ``"none"``.
+        jit: The compiled step: None when available, False never, True always.
+        conditioned: Return the conditioned stage (True) or the bare law (False).
+        force_input: The keys of ``[controller.force_input]`` (docs/scenarios.md).
+        torque_limits: ``"urdf"``, ``"none"``/None or nv limits [N or N m].
+        sample_time: T_s [s], needed by ``force_input.filter_hz`` and ``damping``.
+
+    Returns:
+        A :class:`~vsc_force.control.conditioning.ConditionedController`, or the bare
+        :class:`VscController` with ``conditioned=False``.
+
+    Raises:
+        InvalidInput: A bad gain, kind, dimension or conditioning key (named).
+    """
     gains = Gains.build(coordinates.m, coordinates.nv, Kf, Kp, Ks, eps1, boundary_layer)
-    return VscController(coordinates, force_selection, gains, bounds, position_trajectory,
+    law_ = VscController(coordinates, force_selection, gains, bounds, position_trajectory,
                          force_trajectory, kind, jit=jit)
+    if not conditioned:
+        if force_input is not None or sample_time is not None:
+            raise InvalidInput("build_controller: force_input and sample_time belong to the "
+                               "conditioned controller; drop them or set conditioned=True")
+        return law_
+    from .conditioning import condition
+
+    return condition(law_, force_input, torque_limits, sample_time)

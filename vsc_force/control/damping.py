@@ -227,7 +227,7 @@ def damping_notes(experiment, epsilon: float) -> tuple[list[str], list[str]]:
     from .sampling_checks import critical_gain, lag_samples
 
     stage = getattr(experiment.realism, "stage", None)
-    ctrl = experiment.controller
+    ctrl = experiment.law or experiment.controller
     if stage is None or not stage.spec.damping.on or ctrl.kind not in ("vsc", "nominal"):
         return [], []
     spec, g, m = stage.spec.damping, ctrl.gains, experiment.m

@@ -63,7 +63,7 @@ class SamplingCheck:
 
 def sampling_check(experiment) -> SamplingCheck | None:
     """Evaluate the loop gains of an experiment's VSC controller at its initial state."""
-    ctrl = experiment.controller
+    ctrl = experiment.law or experiment.controller
     if ctrl.kind != "vsc":
         return None
     sc = experiment.scenario

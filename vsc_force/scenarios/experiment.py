@@ -68,6 +68,7 @@ from .builders import (
 )
 from .realism import Realism, build_realism
 from .schema import Scenario
+from .start_checks import gain_warnings, start_failures
 from .uncertainty import world_samples
 
 # A Psi component whose equalizing scale (builders.inertia_scales) is outside
@@ -147,7 +148,10 @@ class Experiment:
         coordinates: Constraint coordinates on the true model and surfaces.
         coordinates_hat: Constraint coordinates on the estimated model and surfaces (Ĵ_q).
         plant: The true constrained robot.
-        controller: The controller.
+        controller: The controller a loop calls: the law behind the input conditioning and
+            the torque limits (:class:`~vsc_force.control.conditioning.
+            ConditionedController`, the stage :func:`~vsc_force.scenarios.simulate` runs).
+        law: The bare law inside it (``controller.controller``).
         force_selection: The force reading's selection T.
         position_trajectory: r_pd(t).
         force_trajectory: f_d(t) [N].
@@ -179,7 +183,8 @@ class Experiment:
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
     realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
-    approach: ApproachPlan | None = None  # [approach] (issue 15)
+    approach: ApproachPlan | None = None  # [approach]
+    law: VscController | None = None
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -247,6 +252,8 @@ class Experiment:
         pull = self.pull_warning()
         if pull:
             failures.append(pull)
+        failures += start_failures(self)
+        notes += gain_warnings(self)
         scaling = self.scaling_warning(report)
         if scaling:
             notes.append(scaling)
@@ -470,6 +477,8 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
     with key_context("controller"):
         experiment.controller = build_scenario_controller(ctrl, coords_hat, selection, gains,
                                                           used, position, force, q0)
+    experiment.law = experiment.controller
     experiment.realism = build_realism(experiment)
+    experiment.controller = experiment.realism.stage
     experiment.approach = build_approach(experiment)
     return experiment

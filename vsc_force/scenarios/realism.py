@@ -91,9 +91,10 @@ def build_realism(experiment) -> Realism:
     joints = JointLimits.build(plant_spec.get("joint_limits", "warn"), experiment.robot)
     times = np.linspace(0.0, sc.duration, 2001)
     f_d = np.array([experiment.force_trajectory(t)[0] for t in times])
-    gains = experiment.controller.gains
+    law = experiment.law if experiment.law is not None else experiment.controller
+    gains = law.gains
     conditioning = force_input_from_spec(ctrl_spec.get("force_input"), m, f_d.min(axis=0),
                                          f_d.max(axis=0), gains.Kf, gains.boundary_layer,
-                                         switching=experiment.controller.kind == "vsc")
-    stage = ConditionedController(experiment.controller, conditioning, limits, sc.sample_time)
+                                         switching=law.kind == "vsc")
+    stage = ConditionedController(law, conditioning, limits, sc.sample_time)
     return Realism(sensor=sensor, stage=stage, torque_limits=limits, joint_limits=joints)
