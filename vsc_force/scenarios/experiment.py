@@ -68,7 +68,7 @@ from .builders import (
 )
 from .realism import Realism, build_realism
 from .schema import Scenario
-from .start_checks import gain_warnings, start_failures
+from .start_checks import start_failures, start_warnings
 from .uncertainty import world_samples
 
 # A Psi component whose equalizing scale (builders.inertia_scales) is outside
@@ -253,7 +253,7 @@ class Experiment:
         if pull:
             failures.append(pull)
         failures += start_failures(self)
-        notes += gain_warnings(self)
+        notes += start_warnings(self)
         scaling = self.scaling_warning(report)
         if scaling:
             notes.append(scaling)

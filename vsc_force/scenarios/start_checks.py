@@ -129,6 +129,24 @@ def gain_warnings(experiment) -> list[str]:
     return out
 
 
+def initial_force_warning(experiment) -> str | None:
+    """A first reading that pulls (f0 < 0) where the contact is unilateral (or None)."""
+    data = experiment.scenario.data
+    f0 = np.asarray(experiment.f0, dtype=float)
+    if not data["plant"]["unilateral"] or "force" not in data["initial"] or np.all(f0 >= 0):
+        return None
+    return (f"initial.force = {shown(np.round(f0, 4))} N reads a pull on a unilateral "
+            "contact (a push reads positive): the first sample's law starts from a force "
+            "the contact cannot give; give initial.force >= 0 or omit it (default f_d(0))")
+
+
+def start_warnings(experiment) -> list[str]:
+    """Every warning of this module."""
+    out = gain_warnings(experiment)
+    f0 = initial_force_warning(experiment)
+    return out + ([f0] if f0 else [])
+
+
 def start_failures(experiment) -> list[str]:
     """Every failure of this module (exit 3 of ``vsc-force check``)."""
     out = []
