@@ -217,7 +217,9 @@ def _cmd_run(args) -> int:
     print_summary(summary)
     from .scenarios.run_warnings import run_warnings
 
-    for warning in [*result.info.get("run_warnings", []), *run_warnings(summary)]:
+    checked = experiment._check  # computed by simulate's analysis (cached): never again
+    failed = [] if checked is None else [f for f in checked.failures if f != pull]
+    for warning in [*failed, *result.info.get("run_warnings", []), *run_warnings(summary)]:
         print(f"vsc-force: warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
     status = result.info.get("approach_status")

@@ -114,7 +114,7 @@ def _switch_case(name, kind="vsc"):
     sc = Scenario.load(name, ['plant.contact={kind="rigid"}', f"controller.kind={kind}",
                               "analysis.time_samples=3"])
     ex = build_experiment(sc)
-    law = ApproachLaw(ex.controller, ex.approach.spec, ex.approach.q_start)
+    law = ApproachLaw(ex.law, ex.approach.spec, ex.approach.q_start)
     return ex, law
 
 

@@ -63,7 +63,7 @@ def test_osc_commands_the_task_and_posture_accelerations(name):
     """With the contact reacting λ*, every row of r gets its command: Φ̂ rows 0, Ψ rows
     r̈_pd - K_d ė_p - K_k e_p (posture included, through the null space)."""
     ex = experiment(name, "osc_force")
-    ctrl, rng = ex.controller, np.random.default_rng(1)
+    ctrl, rng = ex.law, np.random.default_rng(1)
     g = ctrl.osc_gains
     for k in range(5):
         q, v = random_state(ex, rng)
@@ -84,7 +84,7 @@ def test_osc_free_point_mass_gets_the_commanded_acceleration():
     """UMS-2 (a Cartesian point mass): no force commanded, no contact, r̈ = [0; ẍ*]."""
     ex = experiment("ums2_paper", "osc_force", "trajectory.force={kind=\"constant\", value=[0.0]}",
                     "controller.osc.force_kp=0.0")
-    ctrl = ex.controller
+    ctrl = ex.law
     q, v = ex.q0 + np.array([0.01, -0.02]), np.array([0.1, 0.3])
     tau = ctrl.step(0.0, q, v, np.zeros(1))
     rdd, st = r_accel(ctrl, q, v, tau, np.zeros(1))
@@ -98,7 +98,7 @@ def test_osc_free_point_mass_gets_the_commanded_acceleration():
 def test_impedance_at_rest_is_the_spring_force(name):
     """At v = 0, τ - ĝ - Ĵ_qᵀ D ṙ_d = -∂U/∂q, U = ½ Σ K_i (r_d,i - r_i)² (no posture)."""
     ex = experiment(name, "impedance")
-    ctrl, rng = ex.controller, np.random.default_rng(2)
+    ctrl, rng = ex.law, np.random.default_rng(2)
     assert split_rows(ctrl.coordinates).posture.size == 0
     K = ctrl.impedance_gains.stiffness
     robot, nv = ctrl.coordinates.robot, ex.robot_hat.nv
@@ -130,7 +130,7 @@ def test_impedance_posture_torque_does_not_move_the_task():
     back what the Φ̂ spring pushes, r̈ is 0 on the task rows and the posture accelerates
     toward its target (the null-space torque is dynamically consistent)."""
     ex = experiment("panda_tilted_plane", "impedance")
-    ctrl = ex.controller
+    ctrl = ex.law
     nv, m = ex.robot_hat.nv, ex.m
     target = ctrl.coordinates.value(ex.q0)
     target[-1] += 0.05
@@ -162,7 +162,7 @@ def test_default_osc_rule_is_a_critically_damped_double_pole():
 
 
 def test_interface_matches_the_vsc_controller(panda_osc):
-    ctrl = panda_osc.controller
+    ctrl = panda_osc.law
     assert isinstance(ctrl, OscForceController) and ctrl.kind == "osc_force"
     assert ctrl.path == "numpy" and ctrl.log is None
     f = panda_osc.force_trajectory(0.0)[0] + 1.0
@@ -171,7 +171,7 @@ def test_interface_matches_the_vsc_controller(panda_osc):
     assert ctrl.log.e_f == pytest.approx([1.0]) and ctrl.integral == pytest.approx([0.01])
     ctrl.reset()
     assert ctrl.log is None and ctrl.integral == pytest.approx([0.0])
-    imp = experiment("ums2_paper", "impedance").controller
+    imp = experiment("ums2_paper", "impedance").law
     assert isinstance(imp, ImpedanceController) and imp.kind == "impedance"
 
 

@@ -84,7 +84,7 @@ def controller(path: str, delta: float):
     ctrl = build_controller(coords, ForceSelection.along([1, 0, 0]),
                             Cosine([0.3], [-0.3], np.pi / 2), Cosine([30.0], [10.0], np.pi),
                             BOUNDS, Kf=KF, Kp=KP, Ks=KS, eps1=EPS1, boundary_layer=delta,
-                            jit=False if path == "numpy" else None)
+                            jit=False if path == "numpy" else None, conditioned=False)
     if path == "compiled" and ctrl.path != "compiled":
         pytest.skip(f"compiled controller unavailable: {ctrl.jit_reason}")
     return ctrl

@@ -242,14 +242,18 @@ class ConditionedController:
         return tau
 
     def act(self, t: float, q: np.ndarray, v: np.ndarray, fc: np.ndarray,
-            controller=None) -> np.ndarray:
-        """τ from a reading already conditioned, by ``controller`` (default this stage's)."""
+            controller=None, damping_scale: float = 1.0) -> np.ndarray:
+        """τ from a reading already conditioned, by ``controller`` (default this stage's).
+
+        ``damping_scale`` multiplies the force-loop damping's torque (the approach fades it
+        in after the switch, :mod:`vsc_force.scenarios.approach`).
+        """
         ctrl = self.controller if controller is None else controller
         if self._guarded:
             self._before[:] = ctrl.integral
         tau = ctrl.step(t, q, v, fc)
         if self.damping is not None and getattr(ctrl, "kind", None) in ("vsc", "nominal"):
-            tau = tau + self.damping.torque(q, v, fc, ctrl)
+            tau = tau + damping_scale * self.damping.torque(q, v, fc, ctrl)
         tau = np.ascontiguousarray(tau, dtype=float)
         integral = np.array(ctrl.integral, dtype=float)
         if ck.guard(tau, self._before, integral, self._w) & 2:

@@ -18,6 +18,7 @@ from ..control.approach import (
     ApproachSpec,
     Switch,
     approach_from_spec,
+    smoothstep,
     switch_to_contact,
 )
 from ..exceptions import ScenarioError
@@ -125,10 +126,13 @@ class ApproachRun:
             self.e_p_touch = self.law.log.e_p.copy()
             self.switch = switch_to_contact(self.law, fc, stage.spec.integral_limit)
             self.t_c = t
-            tau = stage.act(0.0, q, v, fc, self.switch.controller)
+            tau = stage.act(0.0, q, v, fc, self.switch.controller, damping_scale=0.0)
             self.jump = float(np.linalg.norm(tau - tau_app))
         else:
-            tau = stage.act(t - self.t_c, q, v, fc, self.switch.controller)
+            # The force-loop damping (absent in free space) fades in over T_u = unwind,
+            # σ(τ/T_u): the switch sample's step stays the law's (switch_to_contact).
+            fade = smoothstep((t - self.t_c) / spec.unwind)[0]
+            tau = stage.act(t - self.t_c, q, v, fc, self.switch.controller, damping_scale=fade)
         self.phase = SETTLE if t - self.t_c < spec.settle else CONTACT
         return tau
 
