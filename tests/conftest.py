@@ -17,6 +17,7 @@ that J_q is nonsingular by construction; states with cond(J_q) > 1e6 are skipped
 from __future__ import annotations
 
 import os
+import tempfile
 
 import pytest
 from hypothesis import settings
@@ -26,6 +27,9 @@ from vsc_force import (
     Robot,
 )
 from vsc_force.kernels.jit import NO_JIT_VARIABLE, jit_available
+
+# The bounds cache of the session: fresh (never the user's), shared by its tests.
+os.environ.setdefault("VSC_FORCE_CACHE", tempfile.mkdtemp(prefix="vsc-force-bounds-"))
 
 # Hypothesis: "ci" (the default) draws the same examples on every run and machine; "dev"
 # (HYPOTHESIS_PROFILE=dev) draws new random ones each run (docs/testing.md).

@@ -66,7 +66,9 @@ def print_summary(summary: dict, out=None) -> None:
     lines = [
         f"scenario {s['scenario']}: {s['duration']:g} s at {1e3 * s['sample_time']:g} ms "
         f"({kind}), wall time {s['wall_time']:.2f} s"
-        + (f" (+ bounds {s['bounds_time']:.2f} s)" if s.get("bounds_time") else ""),
+        + (f" (+ bounds {s['bounds_time']:.2f} s"
+           f"{', from the cache' if s.get('bounds_cached') else ''})"
+           if s.get("bounds_time") is not None else ""),
     ]
     if "rms_true_force_error" in s or "max_true_force_error" in s:
         lines.append(f"  true force error  rms {_fmt(s.get('rms_true_force_error'), ' N')}, "
@@ -191,6 +193,8 @@ def _cmd_check(args) -> int:
     scenario, experiment = _load(args)
     report = experiment.check()
     print_check(report, scenario.name)
+    print(f"bounds {'read from the cache' if experiment.bounds_cached else 'computed'} in "
+          f"{experiment.bounds_time:.3g} s")
     for w in report.warnings:
         print(f"vsc-force: warning: {' '.join(w.split())}", file=sys.stderr)
     for f in report.failures:
@@ -212,6 +216,8 @@ def _cmd_run(args) -> int:
         print(f"vsc-force: warning: {pull}", file=sys.stderr)
     progress = None if args.quiet else _progress_printer(scenario.name)
     result = simulate(experiment, progress=progress)
+    result.info["bounds_time"] = experiment.bounds_time  # apart from the loop's wall time
+    result.info["bounds_cached"] = experiment.bounds_cached
     result.save(out)
     summary = result.summary()
     print_summary(summary)

@@ -17,6 +17,7 @@ the trajectory then starts at the projected Ψ(q0)) or at r_pd(0) + e_p(0) (abso
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +50,9 @@ from ..plant.compliant import contact_plant
 from ..plant.front import Plant
 from ..validation import shown
 from .approach import ApproachPlan, build_approach
+from .bounds_cache import cache_key
+from .bounds_cache import load as load_bounds
+from .bounds_cache import store as store_bounds
 from .builders import (
     bounds_from,
     check_force_directions,
@@ -185,6 +189,8 @@ class Experiment:
     realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
     approach: ApproachPlan | None = None  # [approach]
     law: VscController | None = None
+    bounds_time: float = 0.0  # [s] spent on the bounds (bounds_report)
+    bounds_cached: bool = False  # the bounds came from the disk cache
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -204,8 +210,20 @@ class Experiment:
         return np.linspace(0.0, self.scenario.duration, n)
 
     def bounds_report(self) -> BoundsReport:
-        """Bounds computed by Remark 1 over the world samples (cached)."""
+        """Bounds computed by Remark 1 over the world samples (cached in memory and on disk).
+
+        The disk cache (:mod:`.bounds_cache`) is keyed by the scenario's content, its URDF
+        and the code; :attr:`bounds_time` is the time spent here [s] (0 from the cache).
+        """
         if self._report is None:
+            track = np.array([self.position_trajectory(float(t))[0]
+                              for t in self.analysis_times()])  # a CSV's content too
+            key = cache_key(self.scenario.data, self.urdf, track.tobytes())
+            start = time.perf_counter()
+            self._report = load_bounds(key)
+            if self._report is not None:
+                self.bounds_time, self.bounds_cached = time.perf_counter() - start, True
+                return self._report
             m = self.m
             st = self.coordinates.evaluate(self.q0, self.v0, check=False)
             extra = [(st.r[m:], st.r_dot[m:])]
@@ -217,6 +235,8 @@ class Experiment:
                     self.worlds, self.coordinates_hat, self.force_selection,
                     self.position_trajectory, self.analysis_times(), self.q0,
                     extra_points=extra)
+            self.bounds_time, self.bounds_cached = time.perf_counter() - start, False
+            store_bounds(key, self._report)
         return self._report
 
     def initial_switching(self) -> np.ndarray:
