@@ -94,7 +94,7 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
         InvalidInput: An unknown robot name (the message lists the names).
     """
     from .scenarios.experiment import build_experiment
-    from .scenarios.schema import Scenario
+    from .scenarios.schema import Scenario, builtin_names
     from .scenarios.simulation import simulate
 
     if robot in ARM_SCENARIOS:
@@ -107,10 +107,14 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
         nv = int(robot[5:])
         name = robot
         scenario = Scenario.from_dict(chain_scenario(nv, folder))
+    elif robot.endswith(".toml") or robot in builtin_names():  # a scenario of one's own
+        scenario = Scenario.load(robot)
+        name = scenario.name
     else:
         raise InvalidInput(f"unknown benchmark robot {robot!r}; valid names are "
-                           f"{list(ARM_SCENARIOS)} and chainN (N = 2, 4 or >= 6), e.g. "
-                           f"{[f'chain{n}' for n in CHAIN_SIZES]}")
+                           f"{list(ARM_SCENARIOS)}, chainN (N = 2, 4 or >= 6), e.g. "
+                           f"{[f'chain{n}' for n in CHAIN_SIZES]}, a built-in scenario or a "
+                           "scenario file (.toml)")
     experiment = build_experiment(scenario)
     ts = scenario.sample_time
     result = simulate(experiment, duration=(n_states - 1) * ts, analyse=False)

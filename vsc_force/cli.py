@@ -322,7 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("bench", help="controller step time against the Pinocchio floor")
-    p.add_argument("--robots", nargs="+", metavar="NAME", help="robots to benchmark")
+    p.add_argument("--robots", nargs="+", metavar="NAME",
+                   help="robots to benchmark: ums2, ur5, panda, kinova, chainN, a built-in "
+                        "scenario or a scenario file (.toml)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=7, help="repeated runs per robot")
     p.set_defaults(func=_cmd_bench)
