@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support.own_loop import run_snippet, snippet, spikes
 
 import vsc_force as vf
 from vsc_force.exceptions import InvalidInput
-
-from support.own_loop import run_snippet, snippet, spikes
 
 BARE = {"boundary_layer=0.1)": "boundary_layer=0.1, conditioned=False)"}
 
@@ -40,7 +39,7 @@ def _panda_loop(bare: bool, spike: bool, duration: float = 1.5):
     ex = vf.build_experiment(vf.Scenario.load("panda_tilted_plane"))
     ctrl = ex.law if bare else ex.controller
     plant, dt, sub = ex.plant, ex.scenario.sample_time, ex.scenario.substeps
-    n = int(round(duration / dt))
+    n = round(duration / dt)
     sp = spikes(n, dt, seed=3) if spike else np.zeros(n + 1)
     limits = np.asarray(ex.robot.model.effortLimit, dtype=float)
     ctrl.reset()

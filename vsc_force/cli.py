@@ -1,6 +1,7 @@
 """The ``vsc-force`` command line.
 
-Commands: ``list``, ``show``, ``check``, ``run``, ``demo``, ``view`` (and ``bench``). Every
+Commands: ``list``, ``show``, ``check``, ``run``, ``pose``, ``demo``, ``view`` (and
+``bench``). Every
 error the library raises on purpose is printed as one line ``vsc-force: error: ...`` and the
 command exits with status 2; ``check`` exits with status 3 (:data:`CHECK_FAILED`) when an
 assumption of the paper fails (Eq. 20, Theorem 1's bounds, a pull on a unilateral contact),
@@ -228,11 +229,51 @@ def _cmd_run(args) -> int:
     for warning in [*failed, *result.info.get("run_warnings", []), *run_warnings(summary)]:
         print(f"vsc-force: warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
+    if args.figures:
+        from .scenarios.figures import run_figures
+
+        files = run_figures(result, out)
+        print(f"wrote {len(files)} figures to {out}/ ({', '.join(f.name for f in files)})")
     status = result.info.get("approach_status")
     if status not in (None, "touched"):  # [approach] (issue 15)
         print(f"vsc-force: approach failed: {status}", file=sys.stderr)
         return APPROACH_FAILED
     return 0
+
+
+def _cmd_pose(args) -> int:
+    from .model.robot import Robot
+    from .scenarios.builders import key_context, load_base_robot
+    from .scenarios.schema import Scenario
+
+    scenario = Scenario.load(args.scenario, args.set or [])
+    data = scenario.data
+    robot: Robot = load_base_robot(data, scenario.base_dir)
+    frame = data["robot"]["contact_frame"]
+    with key_context("robot.contact_frame"):
+        fid = robot.frame_id(frame)
+    with key_context("initial.q"):
+        q = robot.configuration(data["initial"].get("q") or {})
+    print(format_pose(robot, fid, frame, q))
+    return 0
+
+
+def format_pose(robot, frame_id: int, frame: str, q: np.ndarray) -> str:
+    """The contact frame's position [m] and orientation at q, as TOML-ready lines."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    M = data.oMf[frame_id]
+    R = np.asarray(M.rotation)
+    rpy = pin.rpy.matrixToRpy(R)
+    rows = [f"frame {frame!r} at initial.q = {np.round(q, 6).tolist()}",
+            f"  position = {np.round(M.translation, 6).tolist()}  # [m], world",
+            f"  rpy = {np.round(rpy, 6).tolist()}  # [rad], roll-pitch-yaw (world)",
+            f"  x axis = {np.round(R[:, 0], 6).tolist()}",
+            f"  y axis = {np.round(R[:, 1], 6).tolist()}",
+            f"  z axis = {np.round(R[:, 2], 6).tolist()}"]
+    return "\n".join(rows)
 
 
 def _cmd_show(args) -> int:
@@ -275,9 +316,17 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error on one line (``vsc-force CMD: error: ...``, exit 2)."""
+
+    def error(self, message: str):
+        text = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {text} (see '{self.prog} -h')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``vsc-force``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="vsc-force",
         description="Robust VSC motion and force control on uncertain constraint surfaces.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -304,7 +353,14 @@ def build_parser() -> argparse.ArgumentParser:
     scenario_args(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--figures", action="store_true",
+                   help="also write the run's figures (PNG, needs the plot extra) to --out")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("pose", help="the contact frame's position and orientation at "
+                                    "initial.q (to place a surface at the tool)")
+    scenario_args(p)
+    p.set_defaults(func=_cmd_pose)
 
     p = sub.add_parser("demo", help="reproduce the paper's Section 5 (figures and table)")
     p.add_argument("--out", metavar="DIR", default="vsc-force-demo",

@@ -34,7 +34,7 @@ def test_any_scenario_change_misses(monkeypatch, tmp_path):
 
 
 def test_a_corrupt_file_is_recomputed(monkeypatch, tmp_path):
-    ex, r = _bounds(monkeypatch, tmp_path)
+    _, r = _bounds(monkeypatch, tmp_path)
     (path,) = tmp_path.glob("*.pkl")
     path.write_bytes(b"not a pickle")
     ex2, r2 = _bounds(monkeypatch, tmp_path)

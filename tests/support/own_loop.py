@@ -36,7 +36,8 @@ def run_snippet(spike: np.ndarray | None = None, edit: dict | None = None) -> di
         assert old in code, old
         code = code.replace(old, new)
     assert STEP in code and READ in code
-    code = code.replace(STEP, STEP + "\n    _track.append(float(np.max(np.abs(controller.log.e_p))))")
+    track = "\n    _track.append(float(np.max(np.abs(controller.log.e_p))))"
+    code = code.replace(STEP, STEP + track)
     if spike is not None:
         code = code.replace(READ, READ + " + _spike[k]")
     code = code.replace("print(", "_print(")

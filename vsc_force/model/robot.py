@@ -16,7 +16,10 @@ Configurations live on the model's Lie group: use :meth:`Robot.integrate` and
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import tempfile
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -438,8 +441,37 @@ class Robot:
         return table[link]
 
 
+@contextlib.contextmanager
+def _captured_stderr(out: list):
+    """Collect what C++ code writes to file descriptor 2 (urdfdom's parse errors) in out."""
+    fd = 2  # the C++ side writes to the process's descriptor 2, whatever sys.stderr is
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode(errors="replace"))
+
+
 def _load_urdf(path: Path):
-    model = pin.buildModelFromUrdf(str(path))
+    said: list[str] = []
+    try:
+        with _captured_stderr(said):
+            model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as err:
+        # urdfdom's own lines ("Error: Joint [j] ...", "at line N in file.cpp"): the first.
+        lines = [x.strip() for x in "".join(said).splitlines() if x.strip()]
+        first = next((x.removeprefix("Error:").strip() for x in lines
+                      if x.startswith("Error")), "")
+        raise ValueError(" ".join(str(err).split()).rstrip(".") + (f": {first}" if first else "")
+                         ) from None
+    if said and said[0].strip():
+        sys.stderr.write(said[0])  # a warning of the parser on a model that loaded
     # package://NAME/... resolves against any folder holding NAME: search every ancestor
     # of the URDF (e.g. .../share for example-robot-data's own URDF files).
     package_dirs = [str(d) for d in list(path.resolve().parents)[:8]]

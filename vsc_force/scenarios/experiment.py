@@ -406,6 +406,13 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
     true_surfaces = surface_stack(data["plant"]["surfaces"], "plant.surfaces")
     hat_surfaces = surface_stack(data["controller"]["surfaces"], "controller.surfaces")
     m, nv = true_surfaces.m, base.nv
+    if nv <= m:
+        locked = data["robot"].get("locked_joints") or []
+        raise ScenarioError(f"robot{'.locked_joints' if locked else '.model'}: the robot has "
+                            f"nv = {nv} joint(s) for m = {m} constraint(s), so no motion "
+                            f"coordinate is left (nv - m = {nv - m}, Eq. 6)"
+                            + (f" after locking {locked}; lock fewer joints" if locked
+                               else "; use a robot with more joints or fewer surfaces"))
     if hat_surfaces.m != m:
         raise ScenarioError(f"controller.surfaces: the controller estimates {hat_surfaces.m} "
                             f"surface(s) but the plant has m = {m}")

@@ -102,12 +102,12 @@ def start_outside_joint_limits(experiment) -> str | None:
     if bad.size == 0:
         return None
     i = int(bad[0])
+    more = f" (and {bad.size - 1} more joint(s))" if bad.size > 1 else ""
     return (f"initial: the start q0 (initial.q projected onto the true surfaces at "
-            f"initial.position_error) has joint {jl.names[i]!r} at {x[i]:.4g}, outside its URDF range "
-            f"[{jl.lower[i]:.4g}, {jl.upper[i]:.4g}]" + (f" (and {bad.size - 1} more joint(s))"
-                                                          if bad.size > 1 else "")
-            + "; move initial.q or the trajectory's start inside the limits, or set "
-            "plant.joint_limits = \"ignore\"")
+            f"initial.position_error) has joint {jl.names[i]!r} at {x[i]:.4g}, outside its "
+            f"URDF range [{jl.lower[i]:.4g}, {jl.upper[i]:.4g}]{more}; move initial.q or "
+            "the trajectory's start inside the limits, or set plant.joint_limits = "
+            "\"ignore\"")
 
 
 def gain_warnings(experiment) -> list[str]:
