@@ -18,7 +18,7 @@ DAMPED = ['plant.contact={kind="compliant",stiffness=1.0e6,damping=1000.0}',
           'controller.force_input.damping={kind="normal_velocity"}']
 
 
-@pytest.mark.slow  # the compliant plant is numpy-only: about 60 s
+@pytest.mark.slow  # about 7 s (0.95 s simulated on the compliant plant)
 def test_switch_with_the_force_loop_damping_is_within_its_bound():
     ex = build_experiment(Scenario.load("ums2_approach", [*DAMPED, *SHORT]))
     result = simulate(ex, duration=0.95, analyse=False)
