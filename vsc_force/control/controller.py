@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from ..validation import real, vector
 from . import law
 from .bounds import RobustBounds
 from .inputs import StepInputs, raise_not_finite
+
+if TYPE_CHECKING:
+    from .conditioning import ConditionedController
 
 CONTROLLER_KINDS = ("vsc", "nominal", "none")
 
@@ -325,7 +329,7 @@ def build_controller(coordinates: ConstraintCoordinates, force_selection: ForceS
                      jit: bool | None = None, conditioned: bool = True,
                      force_input: Mapping | None = None,
                      torque_limits: str | Sequence[float] | None = "urdf",
-                     sample_time: float | None = None):
+                     sample_time: float | None = None) -> VscController | ConditionedController:
     """The controller for a loop of your own: by default the conditioned one ``simulate`` runs.
 
     With ``conditioned=True`` (the default) the law of Eq. (23) sits behind the input stage
