@@ -64,6 +64,9 @@ def print_summary(summary: dict, out=None) -> None:
     out = sys.stdout if out is None else out
     s = summary
     kind = s.get("controller_kind", "vsc")
+    fractions = [x for x in (s.get("torque_saturation"), s.get("torque_saturated_fraction"))
+                 if isinstance(x, int | float)]
+    sat = max(fractions) if fractions else None
     lines = [
         f"scenario {s['scenario']}: {s['duration']:g} s at {1e3 * s['sample_time']:g} ms "
         f"({kind}), wall time {s['wall_time']:.2f} s"
@@ -83,8 +86,7 @@ def print_summary(summary: dict, out=None) -> None:
         f"{_fmt(s['rms_force_error'], ' N')}; min reading {_fmt(s['min_force'], ' N')}",
         f"  contact lost {s['contact_lost']}, events {len(s['events'])}, max |Phi| "
         f"{_fmt(s['max_constraint_residual'], ' m', 1, 3)}"
-        + (f", torque saturated {100 * s['torque_saturation']:.3g} % of samples"
-           if isinstance(s.get("torque_saturation"), int | float) else ""),
+        + (f", torque saturated {100 * sat:.3g} % of samples" if sat is not None else ""),
     ]
     if kind == "vsc":
         lines.append(f"  reaching time {_fmt(s['reaching_time'], ' s')} (bound Eq. 26: "

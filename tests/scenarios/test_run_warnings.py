@@ -32,8 +32,9 @@ def test_torque_saturation_above_5_percent_warns():
     assert run_warnings(_summary(torque_saturation=SATURATION_WARN)) == []
     (line,) = run_warnings(_summary(torque_saturation=0.9975))
     assert "99.8 %" in line and "torque_saturation" in line
-    # The stage's own key, before summary() carries torque_saturation.
+    # The stage's count of clipped samples, where the recorded τ is already clipped.
     assert run_warnings(_summary(torque_saturated_fraction=0.5))
+    assert run_warnings(_summary(torque_saturation=0.0, torque_saturated_fraction=0.5))
 
 
 def test_contact_lost_after_reaching_counts_only_later_lift_offs():

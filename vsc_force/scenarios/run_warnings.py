@@ -47,7 +47,11 @@ def run_warnings(summary: dict) -> list[str]:
     if summary.get("diverged"):
         out.append(f"the run diverged (summary key diverged): "
                    f"{summary.get('divergence', 'see the message above')}")
-    sat = _number(summary, "torque_saturation", "torque_saturated_fraction")
+    # The conditioning stage counts the samples it clipped; torque_saturation reads the
+    # recorded τ (already clipped when the stage has the limits): the larger of the two.
+    found = [x for x in (_number(summary, "torque_saturation"),
+                         _number(summary, "torque_saturated_fraction")) if x is not None]
+    sat = max(found) if found else None
     if sat is not None and sat > SATURATION_WARN:
         out.append(f"the torque saturated in {100 * sat:.3g} % of the samples (above "
                    f"{100 * SATURATION_WARN:g} %, torque_saturation): the controller is "
