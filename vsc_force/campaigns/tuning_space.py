@@ -18,9 +18,9 @@ the scenario's smallest K_p), so that the four kinds are searched the same way
 The search (:func:`tune`): c on the grid 2^(k/2), k = 0 .. 16 (1 to 256) on the nominal world;
 c is admissible when the constraints hold there at c and at 2 c (a 6 dB gain margin); the
 admissible c with the lowest nominal cost (and c = 1, the reference) are run on every
-world (the box's vertices and a seeded Sobol sample), in rounds, until an admissible c
-above 1 meets the constraints on every world or none is left; the tuned c is the one that
-meets them on every world with the lowest worst-world cost. The cost of a world is
+world (the box's vertices and a seeded Sobol sample), in rounds (at most three), until an
+admissible c above 1 meets the constraints on every world or none is left; the tuned c is
+the one that meets them on every world with the lowest worst-world cost. The cost of a world is
 max |e_p| / 1 mm + rms(f_true − f_d) / (1 % of mean |f_d|) after reaching; its constraints:
 no divergence, contact kept, torque above its limit in at most 5 % of the samples.
 """
@@ -61,6 +61,8 @@ FORCE_UNIT = 0.01
 """Force error, as a fraction of mean |f_d|, that costs 1 [-]."""
 MAX_VERTICES = 16
 """Vertices of the box used at most (a seeded subset of a larger box's)."""
+MAX_ROUNDS = 3
+"""Rounds of candidates run on every world at most (each ``candidates`` scales)."""
 LAYER_MARGIN = 2.0
 """Factor between the VSC's boundary layer and its sampling limit Δ_min."""
 
@@ -178,8 +180,11 @@ def box_worlds(base: Scenario, params: Sequence[Parameter], samples: int,
     return worlds
 
 
-def _as_list(value) -> list[float]:
-    return [float(x) for x in (value if isinstance(value, list) else [value])]
+def _scaled(value, scale: float):
+    """A gain (a number, or one per row) times ``scale``, in the same form."""
+    if isinstance(value, list):
+        return [scale * float(x) for x in value]
+    return scale * float(value)
 
 
 def noisy_reading(base: Scenario) -> bool:
@@ -202,9 +207,9 @@ def gain_table(base: Scenario, kind: str, scale: float, bounds: Mapping | None,
     ctrl = base.data["controller"]
     if kind in ("vsc", "nominal"):
         table = {"scale": float(scale),
-                 "Kp": [scale * x for x in _as_list(ctrl["Kp"])],
-                 "Ks": [scale * x for x in _as_list(ctrl["Ks"])],
-                 "Kf": _as_list(ctrl["Kf"]),
+                 "Kp": _scaled(ctrl["Kp"], scale),
+                 "Ks": _scaled(ctrl["Ks"], scale),
+                 "Kf": _scaled(ctrl["Kf"], 1.0),
                  "eps1": float(ctrl["eps1"])}
         layer = float(ctrl["boundary_layer"])
         if not noisy_reading(base):  # a noisy reading keeps the scenario's layer
