@@ -1,6 +1,7 @@
 """The ``vsc-force`` command line.
 
-Commands: ``list``, ``show``, ``check``, ``run``, ``demo``, ``view`` (and ``bench``). Every
+Commands: ``list``, ``show``, ``check``, ``run``, ``pose``, ``demo``, ``view`` (and
+``bench``). Every
 error the library raises on purpose is printed as one line ``vsc-force: error: ...`` and the
 command exits with status 2; ``check`` exits with status 3 (:data:`CHECK_FAILED`) when an
 assumption of the paper fails (Eq. 20, Theorem 1's bounds, a pull on a unilateral contact),
@@ -56,26 +57,44 @@ def _fmt(value, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
 
 
 def print_summary(summary: dict, out=None) -> None:
-    """Print the short summary of a run."""
+    """Print the short summary of a run: the true force first, then the reading's.
+
+    The reaching time (Eq. 26) and Theorem 2 lines belong to the VSC law only.
+    """
     out = sys.stdout if out is None else out
     s = summary
+    kind = s.get("controller_kind", "vsc")
+    fractions = [x for x in (s.get("torque_saturation"), s.get("torque_saturated_fraction"))
+                 if isinstance(x, int | float)]
+    sat = max(fractions) if fractions else None
     lines = [
         f"scenario {s['scenario']}: {s['duration']:g} s at {1e3 * s['sample_time']:g} ms "
-        f"({s.get('controller_kind', 'vsc')}), wall time {s['wall_time']:.2f} s",
+        f"({kind}), wall time {s['wall_time']:.2f} s"
+        + (f" (+ bounds {s['bounds_time']:.2f} s"
+           f"{', from the cache' if s.get('bounds_cached') else ''})"
+           if s.get("bounds_time") is not None else ""),
+    ]
+    if "rms_true_force_error" in s or "max_true_force_error" in s:
+        lines.append(f"  true force error  rms {_fmt(s.get('rms_true_force_error'), ' N')}, "
+                     f"max {_fmt(s.get('max_true_force_error'), ' N')}; min true force "
+                     f"{_fmt(s.get('min_true_force'), ' N')}")
+    lines += [
         f"  position error  max {_fmt(s['max_abs_position_error'], ' mm', 1e3)}, after "
         f"reaching {_fmt(s['max_abs_position_error_after_reaching'], ' mm', 1e3)}, rms "
         f"{_fmt(s['rms_position_error'], ' mm', 1e3)}",
-        f"  force error     max {_fmt(s['max_abs_force_error'], ' N')}, rms "
-        f"{_fmt(s['rms_force_error'], ' N')}; min force {_fmt(s['min_force'], ' N')}",
+        f"  reading error   max {_fmt(s['max_abs_force_error'], ' N')}, rms "
+        f"{_fmt(s['rms_force_error'], ' N')}; min reading {_fmt(s['min_force'], ' N')}",
         f"  contact lost {s['contact_lost']}, events {len(s['events'])}, max |Phi| "
-        f"{_fmt(s['max_constraint_residual'], ' m', 1, 3)}",
-        f"  reaching time {_fmt(s['reaching_time'], ' s')} (bound Eq. 26: "
-        f"{_fmt(s['reaching_time_bound'], ' s')})",
+        f"{_fmt(s['max_constraint_residual'], ' m', 1, 3)}"
+        + (f", torque saturated {100 * sat:.3g} % of samples" if sat is not None else ""),
     ]
-    cert = s.get("contact_certificate")
-    if cert:
-        lines.append(f"  Theorem 2: {'holds' if cert['holds'] else 'not certified'} "
-                     f"(c6 = {cert['c6']:.4g}, c5_max = {_fmt(cert['c5_max'], ' N')})")
+    if kind == "vsc":
+        lines.append(f"  reaching time {_fmt(s['reaching_time'], ' s')} (bound Eq. 26: "
+                     f"{_fmt(s['reaching_time_bound'], ' s')})")
+        cert = s.get("contact_certificate")
+        if cert:
+            lines.append(f"  Theorem 2: {'holds' if cert['holds'] else 'not certified'} "
+                         f"(c6 = {cert['c6']:.4g}, c5_max = {_fmt(cert['c5_max'], ' N')})")
     print("\n".join(lines), file=out)
 
 
@@ -177,6 +196,8 @@ def _cmd_check(args) -> int:
     scenario, experiment = _load(args)
     report = experiment.check()
     print_check(report, scenario.name)
+    print(f"bounds {'read from the cache' if experiment.bounds_cached else 'computed'} in "
+          f"{experiment.bounds_time:.3g} s")
     for w in report.warnings:
         print(f"vsc-force: warning: {' '.join(w.split())}", file=sys.stderr)
     for f in report.failures:
@@ -198,16 +219,63 @@ def _cmd_run(args) -> int:
         print(f"vsc-force: warning: {pull}", file=sys.stderr)
     progress = None if args.quiet else _progress_printer(scenario.name)
     result = simulate(experiment, progress=progress)
+    result.info["bounds_time"] = experiment.bounds_time  # apart from the loop's wall time
+    result.info["bounds_cached"] = experiment.bounds_cached
     result.save(out)
-    print_summary(result.summary())
-    for warning in result.info.get("run_warnings", []):
-        print(f"warning: {warning}", file=sys.stderr)
+    summary = result.summary()
+    print_summary(summary)
+    from .scenarios.run_warnings import run_warnings
+
+    checked = experiment._check  # computed by simulate's analysis (cached): never again
+    failed = [] if checked is None else [f for f in checked.failures if f != pull]
+    for warning in [*failed, *result.info.get("run_warnings", []), *run_warnings(summary)]:
+        print(f"vsc-force: warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
+    if args.figures:
+        from .scenarios.figures import run_figures
+
+        files = run_figures(result, out)
+        print(f"wrote {len(files)} figures to {out}/ ({', '.join(f.name for f in files)})")
     status = result.info.get("approach_status")
     if status not in (None, "touched"):  # [approach] (issue 15)
         print(f"vsc-force: approach failed: {status}", file=sys.stderr)
         return APPROACH_FAILED
     return 0
+
+
+def _cmd_pose(args) -> int:
+    from .model.robot import Robot
+    from .scenarios.builders import key_context, load_base_robot
+    from .scenarios.schema import Scenario
+
+    scenario = Scenario.load(args.scenario, args.set or [])
+    data = scenario.data
+    robot: Robot = load_base_robot(data, scenario.base_dir)
+    frame = data["robot"]["contact_frame"]
+    with key_context("robot.contact_frame"):
+        fid = robot.frame_id(frame)
+    with key_context("initial.q"):
+        q = robot.configuration(data["initial"].get("q") or {})
+    print(format_pose(robot, fid, frame, q))
+    return 0
+
+
+def format_pose(robot, frame_id: int, frame: str, q: np.ndarray) -> str:
+    """The contact frame's position [m] and orientation at q, as TOML-ready lines."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    M = data.oMf[frame_id]
+    R = np.asarray(M.rotation)
+    rpy = pin.rpy.matrixToRpy(R)
+    rows = [f"frame {frame!r} at initial.q = {np.round(q, 6).tolist()}",
+            f"  position = {np.round(M.translation, 6).tolist()}  # [m], world",
+            f"  rpy = {np.round(rpy, 6).tolist()}  # [rad], roll-pitch-yaw (world)",
+            f"  x axis = {np.round(R[:, 0], 6).tolist()}",
+            f"  y axis = {np.round(R[:, 1], 6).tolist()}",
+            f"  z axis = {np.round(R[:, 2], 6).tolist()}"]
+    return "\n".join(rows)
 
 
 def _cmd_show(args) -> int:
@@ -262,9 +330,17 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error on one line (``vsc-force CMD: error: ...``, exit 2)."""
+
+    def error(self, message: str):
+        text = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {text} (see '{self.prog} -h')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``vsc-force``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="vsc-force",
         description="Robust VSC motion and force control on uncertain constraint surfaces.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -291,7 +367,14 @@ def build_parser() -> argparse.ArgumentParser:
     scenario_args(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default results/NAME)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--figures", action="store_true",
+                   help="also write the run's figures (PNG, needs the plot extra) to --out")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("pose", help="the contact frame's position and orientation at "
+                                    "initial.q (to place a surface at the tool)")
+    scenario_args(p)
+    p.set_defaults(func=_cmd_pose)
 
     p = sub.add_parser("demo", help="reproduce the paper's Section 5 (figures and table)")
     p.add_argument("--out", metavar="DIR", default="vsc-force-demo",
@@ -309,7 +392,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("bench", help="controller step time against the Pinocchio floor")
-    p.add_argument("--robots", nargs="+", metavar="NAME", help="robots to benchmark")
+    p.add_argument("--robots", nargs="+", metavar="NAME",
+                   help="robots to benchmark: ums2, ur5, panda, kinova, chainN, a built-in "
+                        "scenario or a scenario file (.toml)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.add_argument("--repeats", type=int, default=None,
                    help="repeated runs per robot (default 7; with --latency 3)")

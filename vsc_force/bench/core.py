@@ -99,7 +99,7 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
         InvalidInput: An unknown robot name (the message lists the names).
     """
     from ..scenarios.experiment import build_experiment
-    from ..scenarios.schema import Scenario
+    from ..scenarios.schema import Scenario, builtin_names
     from ..scenarios.simulation import simulate
 
     if robot in ARM_SCENARIOS:
@@ -112,10 +112,14 @@ def load_case(robot: str, folder: Path | str, n_states: int = 32) -> Case:
         nv = int(robot[5:])
         name = robot
         scenario = Scenario.from_dict(chain_scenario(nv, folder))
+    elif robot.endswith(".toml") or robot in builtin_names():  # a scenario of one's own
+        scenario = Scenario.load(robot)
+        name = scenario.name
     else:
         raise InvalidInput(f"unknown benchmark robot {robot!r}; valid names are "
-                           f"{list(ARM_SCENARIOS)} and chainN (N = 2, 4 or >= 6), e.g. "
-                           f"{[f'chain{n}' for n in CHAIN_SIZES]}")
+                           f"{list(ARM_SCENARIOS)}, chainN (N = 2, 4 or >= 6), e.g. "
+                           f"{[f'chain{n}' for n in CHAIN_SIZES]}, a built-in scenario or a "
+                           "scenario file (.toml)")
     experiment = build_experiment(scenario)
     ts = scenario.sample_time
     result = simulate(experiment, duration=(n_states - 1) * ts, analyse=False)
@@ -190,7 +194,7 @@ def case_timers(case: Case) -> dict[str, tuple[Callable[[int], float], int]]:
     from ..control.controller import VscController
 
     ex = case.experiment
-    ctrl = ex.controller
+    ctrl = ex.law or ex.controller  # the bare law (the stage is timed as the loop)
     model_hat = ctrl.coordinates.robot.model
     fid = ctrl.coordinates.frame_id
     sc = ex.scenario

@@ -17,6 +17,7 @@ the trajectory then starts at the projected Ψ(q0)) or at r_pd(0) + e_p(0) (abso
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +50,9 @@ from ..plant.compliant import contact_plant
 from ..plant.front import Plant
 from ..validation import shown
 from .approach import ApproachPlan, build_approach
+from .bounds_cache import cache_key
+from .bounds_cache import load as load_bounds
+from .bounds_cache import store as store_bounds
 from .builders import (
     bounds_from,
     check_force_directions,
@@ -68,6 +72,7 @@ from .builders import (
 )
 from .realism import Realism, build_realism
 from .schema import Scenario
+from .start_checks import start_failures, start_warnings
 from .uncertainty import world_samples
 
 # A Psi component whose equalizing scale (builders.inertia_scales) is outside
@@ -147,7 +152,10 @@ class Experiment:
         coordinates: Constraint coordinates on the true model and surfaces.
         coordinates_hat: Constraint coordinates on the estimated model and surfaces (Ĵ_q).
         plant: The true constrained robot.
-        controller: The controller.
+        controller: The controller a loop calls: the law behind the input conditioning and
+            the torque limits (:class:`~vsc_force.control.conditioning.
+            ConditionedController`, the stage :func:`~vsc_force.scenarios.simulate` runs).
+        law: The bare law inside it (``controller.controller``).
         force_selection: The force reading's selection T.
         position_trajectory: r_pd(t).
         force_trajectory: f_d(t) [N].
@@ -179,7 +187,10 @@ class Experiment:
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
     realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
-    approach: ApproachPlan | None = None  # [approach] (issue 15)
+    approach: ApproachPlan | None = None  # [approach]
+    law: VscController | None = None
+    bounds_time: float = 0.0  # [s] spent on the bounds (bounds_report)
+    bounds_cached: bool = False  # the bounds came from the disk cache
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 
@@ -199,8 +210,20 @@ class Experiment:
         return np.linspace(0.0, self.scenario.duration, n)
 
     def bounds_report(self) -> BoundsReport:
-        """Bounds computed by Remark 1 over the world samples (cached)."""
+        """Bounds computed by Remark 1 over the world samples (cached in memory and on disk).
+
+        The disk cache (:mod:`.bounds_cache`) is keyed by the scenario's content, its URDF
+        and the code; :attr:`bounds_time` is the time spent here [s] (0 from the cache).
+        """
         if self._report is None:
+            track = np.array([self.position_trajectory(float(t))[0]
+                              for t in self.analysis_times()])  # a CSV's content too
+            key = cache_key(self.scenario.data, self.urdf, track.tobytes())
+            start = time.perf_counter()
+            self._report = load_bounds(key)
+            if self._report is not None:
+                self.bounds_time, self.bounds_cached = time.perf_counter() - start, True
+                return self._report
             m = self.m
             st = self.coordinates.evaluate(self.q0, self.v0, check=False)
             extra = [(st.r[m:], st.r_dot[m:])]
@@ -212,6 +235,8 @@ class Experiment:
                     self.worlds, self.coordinates_hat, self.force_selection,
                     self.position_trajectory, self.analysis_times(), self.q0,
                     extra_points=extra)
+            self.bounds_time, self.bounds_cached = time.perf_counter() - start, False
+            store_bounds(key, self._report)
         return self._report
 
     def initial_switching(self) -> np.ndarray:
@@ -247,6 +272,8 @@ class Experiment:
         pull = self.pull_warning()
         if pull:
             failures.append(pull)
+        failures += start_failures(self)
+        notes += start_warnings(self)
         scaling = self.scaling_warning(report)
         if scaling:
             notes.append(scaling)
@@ -379,6 +406,13 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
     true_surfaces = surface_stack(data["plant"]["surfaces"], "plant.surfaces")
     hat_surfaces = surface_stack(data["controller"]["surfaces"], "controller.surfaces")
     m, nv = true_surfaces.m, base.nv
+    if nv <= m:
+        locked = data["robot"].get("locked_joints") or []
+        raise ScenarioError(f"robot{'.locked_joints' if locked else '.model'}: the robot has "
+                            f"nv = {nv} joint(s) for m = {m} constraint(s), so no motion "
+                            f"coordinate is left (nv - m = {nv - m}, Eq. 6)"
+                            + (f" after locking {locked}; lock fewer joints" if locked
+                               else "; use a robot with more joints or fewer surfaces"))
     if hat_surfaces.m != m:
         raise ScenarioError(f"controller.surfaces: the controller estimates {hat_surfaces.m} "
                             f"surface(s) but the plant has m = {m}")
@@ -470,6 +504,8 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
     with key_context("controller"):
         experiment.controller = build_scenario_controller(ctrl, coords_hat, selection, gains,
                                                           used, position, force, q0)
+    experiment.law = experiment.controller
     experiment.realism = build_realism(experiment)
+    experiment.controller = experiment.realism.stage
     experiment.approach = build_approach(experiment)
     return experiment
