@@ -103,7 +103,9 @@ def _cmd_frontier(args) -> int:
     doc = result.document
     print(f"frontier {doc['name']}: {doc['samples']} worlds per scale and kind "
           f"({doc['executor']}, {doc['wall_time']:.0f} s)")
-    gam = ", ".join(f"s = {x['scale']:g}: gamma {x['gamma']:.3g}" for x in doc["scales"])
+    gam = ", ".join(f"s = {x['scale']:g}: gamma " + (
+        f"{x['gamma']:.3g}" if x["gamma"] is not None else "none (Eq. 20 fails)")
+        for x in doc["scales"])
     print(f"  VSC bounds recomputed per scale: {gam}")
     if doc["gamma_limit_scale"] is not None:
         print(f"  warning: gamma < 1 (Eq. 20) stops holding at s = "

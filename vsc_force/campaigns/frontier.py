@@ -6,7 +6,9 @@ by s, then clipped where the quantity must stay physical. At each scale the same
 Sobol worlds of the scaled box are run by every kind, with its tuned gains
 (``controller.gains = "tuned"``) and with its own; for the VSC the robust bounds are
 recomputed for the scaled box (Remark 1) and γ < 1 (Eq. 20) is checked, and the tuned
-VSC's boundary layer follows the tuner's rule with them (:func:`tuned_vsc_table`). A kind's frontier
+VSC's boundary layer follows the tuner's rule with them (:func:`tuned_vsc_table`). Where
+γ ≥ 1 the bounds do not exist (ε of Eq. 25 divides by 1 − γ): the VSC runs there with the
+bounds of the largest scale where they did, and the scale is marked beyond γ = 1. A kind's frontier
 s* is the largest scale whose pass rate has a 95 % Clopper-Pearson lower end ≥ 90 %
 (scales above a failing one do not count).
 """
@@ -258,6 +260,11 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
         every = [(kind, gains) for kind in kinds for gains in gain_sets
                  if not (gains == "tuned" and kind in not_tuned)]
         for s in scales:
+            valid = [x for x in scales if x < s and levels.get(x, {}).get("bounds")]
+            levels[s] = _scale_level(base, s, overrides)
+            if levels[s]["bounds"] is None and valid:  # γ ≥ 1: Eq. 25 has no bounds here
+                levels[s]["fallback_bounds"] = levels[valid[-1]]["bounds"]
+                levels[s]["fallback_scale"] = valid[-1]
             run_scale(s, [x for x in every if x not in stopped])
             if not all_scales:  # s* ignores scales above a failed one: do not run them
                 for kind, gains in every:
@@ -334,11 +341,11 @@ def _scale_tasks(source, base: Scenario, level: Mapping, kind: str, gains: str,
     worlds = sample_worlds(base.with_overrides([level["box_override"]]), samples, seed,
                            "sobol", params)
     ov = [level["box_override"], f"controller.kind={kind}", f"controller.gains={gains}"]
-    if level["bounds"] is not None:
-        ov.append(f"controller.bounds={toml_value(level['bounds'])}")
+    bounds = level["bounds"] or level.get("fallback_bounds")
+    if bounds is not None:
+        ov.append(f"controller.bounds={toml_value(bounds)}")
         if kind == "vsc" and gains == "tuned":
-            ov.append("controller.tuned.vsc="
-                      f"{toml_value(tuned_vsc_table(base, level['bounds']))}")
+            ov.append(f"controller.tuned.vsc={toml_value(tuned_vsc_table(base, bounds))}")
     tag = _tag(kind, gains, level["scale"], ov)
     return [RunTask(source, tuple(ov), w.index, tag, w.values, w.overrides, timeout)
             for w in worlds]

@@ -103,6 +103,7 @@ def write_frontier(root: Path, source: ScenarioSource, base: Scenario,
         "rule": "s* = the largest scale, of the survived scales from the smallest, whose "
                 "95 % Clopper-Pearson lower end of the pass rate is >= 90 %",
         "scales": [{"scale": s, "gamma": levels[s]["gamma"],
+                    "vsc_bounds_from_scale": levels[s].get("fallback_scale", s),
                     "gamma_ok": levels[s]["gamma_ok"], "bounds": levels[s]["bounds"],
                     "bounds_error": levels[s]["bounds_error"],
                     "box": [{"path": p.path, "nominal": p.nominal, "lo": p.lo, "hi": p.hi}
