@@ -16,9 +16,20 @@ import numpy as np
 
 # ---------------------------------------------------------------- surfaces (one encoding)
 SURF_PLANE, SURF_SPHERE, SURF_CYLINDER, SURF_ELLIPSOID = 0, 1, 2, 3
+SURF_HEIGHTFIELD, SURF_IMPLICIT = 4, 5
 SURF_STRIDE = 16
 """Floats of one surface record (zero-padded): plane [n, p0, nᵀp0, ‖n‖]; sphere [c, R,
-sign]; cylinder [p0, a, R, sign]; ellipsoid [c, K (3 x 3, row-major), sign ℓ/2]."""
+sign]; cylinder [p0, a, R, sign]; ellipsoid [c, K (3 x 3, row-major), sign ℓ/2];
+heightfield [o, e_u, e_v, a, 1/Δu, 1/Δv, σ, data offset]; implicit [data offset at
+SURF_DATA]. A kind whose parameters do not fit (a grid, a program) puts them in its
+record's ``data``: :func:`surface_block` stores them after the m records and writes, at
+``SURF_DATA`` of the record, their offset from the record's first float."""
+SURF_DATA = SURF_STRIDE - 1
+"""The record's slot holding the offset of its data (kinds with ``data``)."""
+
+(OP_CONST, OP_ADD, OP_MUL, OP_POW, OP_NEG, OP_SIN, OP_COS, OP_TAN, OP_EXP, OP_LOG, OP_SQRT,
+ OP_TANH, OP_ATAN, OP_SINH, OP_COSH) = range(15)
+"""The operations of an implicit surface's program (``primitives.implicit_terms``)."""
 
 SURFACE_OK, SURFACE_AT_CENTRE, SURFACE_ON_AXIS = 0, 1, 2
 INPUT_MAX = 1e12
@@ -51,12 +62,15 @@ class KernelRecord(NamedTuple):
         floats: Float parameters, in the order the kernel reads them.
         ints: Integer parameters (joint indices, axes, sizes).
         frame: A frame the kernel must read (RPY components), else -1.
+        data: Further floats of any length (a surface's grid or program), placed after
+            the records by :func:`surface_block`.
     """
 
     code: int
     floats: tuple[float, ...] = ()
     ints: tuple[int, ...] = ()
     frame: int = -1
+    data: tuple[float, ...] | np.ndarray = ()
 
 
 def record_of(kind) -> KernelRecord | None:
@@ -77,6 +91,29 @@ def padded(values: Sequence[float], stride: int) -> tuple[float, ...]:
     if len(values) > stride:
         raise ValueError(f"a record of {len(values)} floats does not fit a stride of {stride}")
     return values + (0.0,) * (stride - len(values))
+
+
+def surface_block(records: Sequence[KernelRecord]) -> np.ndarray:
+    """The m surface records (``SURF_STRIDE`` floats each) followed by their data.
+
+    A record with ``data`` gets, at ``SURF_DATA``, the offset of its data from the
+    record's first float, so that a kernel given the block from that record on (``s =
+    block[SURF_STRIDE i:]``) reads it at ``s[int(s[SURF_DATA]):]``.
+    """
+    m = len(records)
+    sizes = [len(r.data) for r in records]
+    block = np.zeros(SURF_STRIDE * m + sum(sizes))
+    at = SURF_STRIDE * m
+    for i, r in enumerate(records):
+        o = SURF_STRIDE * i
+        block[o:o + SURF_STRIDE] = padded(r.floats, SURF_STRIDE)
+        if sizes[i]:
+            if len(r.floats) > SURF_DATA:
+                raise ValueError("a record with data leaves its last float free")
+            block[o + SURF_DATA] = at - o
+            block[at:at + sizes[i]] = np.asarray(r.data, dtype=float)
+            at += sizes[i]
+    return block
 
 
 class Layout:

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import primitives as prim
 from .jit import LazyKernels
-from .layout import SURF_STRIDE, record_of
+from .layout import SURF_STRIDE, record_of, surface_block
 
 kernel = LazyKernels(globals())
 
@@ -121,9 +121,10 @@ class Reading:
         if any(r is None for r in records):
             raise ValueError("a surface has no compiled form")
         m = len(records)
+        block = surface_block(records)
         at, header = G_HEADER, {}
         for name, size in (("pf", 3), ("p", 3), ("D", 3 * m), ("T", 3 * m), ("f", m),
-                           ("codes", m), ("recs", SURF_STRIDE * m), ("hv", 6)):
+                           ("codes", m), ("hv", 6), ("recs", block.size)):
             header[name] = at
             at += size
         w = np.zeros(at)
@@ -134,8 +135,7 @@ class Reading:
         w[header["pf"]:header["pf"] + 3] = frame_offset
         for i, r in enumerate(records):
             w[header["codes"] + i] = r.code
-            o = header["recs"] + SURF_STRIDE * i
-            w[o:o + len(r.floats)] = r.floats
+        w[header["recs"]:header["recs"] + block.size] = block
         if selection.kind == "direction":
             w[header["T"]:header["T"] + 3 * m] = np.asarray(selection.directions).ravel()
         self.work = w
@@ -163,8 +163,7 @@ def reading(R, t, F, w):
     pdot, hv = w[o_h:o_h + 3], w[o_h + 3:o_h + 6]
     for i in range(m):
         grad = w[o_d + 3 * i:o_d + 3 * i + 3]
-        status, _, _ = prim.surface_terms(int(w[o_c + i]), w[o_r + SURF_STRIDE * i:
-                                                               o_r + SURF_STRIDE * (i + 1)],
+        status, _, _ = prim.surface_terms(int(w[o_c + i]), w[o_r + SURF_STRIDE * i:],
                                           p, pdot, grad, hv)
         if status:
             return status

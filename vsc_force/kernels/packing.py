@@ -109,8 +109,7 @@ def pack(controller) -> Packed:
 
     records = [_surface(s) for s in coords.surfaces]
     ints["surface codes"] = [r.code for r in records]
-    floats["surfaces"] = np.array([layout.padded(r.floats, layout.SURF_STRIDE)
-                                   for r in records])
+    floats["surfaces"] = layout.surface_block(records)
     frames = [coords.frame_id]
     psi = [_psi(c, frames) for c in coords.psi]
     ints["psi ints"] = [x for p in psi for x in p[0]]

@@ -184,11 +184,12 @@ def geometry(fw, iw, p, pdot):
     D = mat(fw, iw[O_D], m, 3)
     w = seg(fw, iw, O_W, m)
     kappa = seg(fw, iw, O_KAP, m)
-    sp = mat(fw, iw[O_SURF], m, SURF_STRIDE)
+    o_s = iw[O_SURF]
     codes = iw[iw[O_SKIND]:iw[O_SKIND] + m]
     hv = fw[F_HV:F_HV + 3]
     for i in range(m):
-        status, phi[i], w[i] = prim.surface_terms(codes[i], sp[i], p, pdot, D[i], hv)
+        status, phi[i], w[i] = prim.surface_terms(codes[i], fw[o_s + SURF_STRIDE * i:], p, pdot,
+                                                   D[i], hv)
         if status:
             return SURFACE_BASE + status
         kappa[i] = prim.dot3(pdot, hv)

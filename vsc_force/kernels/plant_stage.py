@@ -429,6 +429,7 @@ class PlantKernel:
                    for c in range(model.joints[j].idx_v,
                                   model.joints[j].idx_v + model.joints[j].nv)]
         records = [layout.record_of(s) for s in surfaces]
+        block = layout.surface_block(records)
         ints = {
             "joint kinds": [_JOINT_KINDS[model.joints[j].shortname()] for j in joints],
             "idx_q": [model.joints[j].idx_q for j in joints],
@@ -441,7 +442,7 @@ class PlantKernel:
             "q next": nq, "v next": nv, "stage accel": 4 * nv, "v2": nv, "v3": nv, "v4": nv,
             "dq": nv, "J": 3 * nv, "A": 3 * nv, "Y": 3 * nv, "Y trial": 3 * nv, "x": nv,
             "tJ": nv, "phi": m, "D": 3 * m, "w": m, "kappa": m,
-            "surfaces": layout.SURF_STRIDE * m, "disturbance parameters": 3 * nv,
+            "surfaces": block.size, "disturbance parameters": 3 * nv,
             "lift-off lambdas": m, "a out": nv, "lambda out": m, "F out": 3,
             "phi_dot out": m, "phi_ddot out": m, "residual out": m,
         }
@@ -451,9 +452,7 @@ class PlantKernel:
         iw[I_NSUP], iw[I_UNI] = len(support), int(unilateral)
         fw[F_KD], fw[F_KP] = kd, kp
         fw[F_FP:F_FP + 3] = frame.placement.translation
-        sp = self._seg(fw, iw, O_SURF, layout.SURF_STRIDE * m).reshape(m, layout.SURF_STRIDE)
-        for i, r in enumerate(records):
-            sp[i, :] = layout.padded(r.floats, layout.SURF_STRIDE)
+        self._seg(fw, iw, O_SURF, block.size)[:] = block
         dist = layout.KernelRecord(DIST_NONE) if disturbance is None else layout.record_of(
             disturbance)
         self.python_disturbance = dist is None

@@ -13,8 +13,26 @@ import math
 
 from .jit import LazyKernels
 from .layout import (
+    OP_ADD,
+    OP_ATAN,
+    OP_CONST,
+    OP_COS,
+    OP_COSH,
+    OP_EXP,
+    OP_LOG,
+    OP_MUL,
+    OP_NEG,
+    OP_POW,
+    OP_SIN,
+    OP_SINH,
+    OP_SQRT,
+    OP_TAN,
+    OP_TANH,
     SURF_CYLINDER,
+    SURF_DATA,
     SURF_ELLIPSOID,
+    SURF_HEIGHTFIELD,
+    SURF_IMPLICIT,
     SURF_PLANE,
     SURF_SPHERE,
     SURFACE_AT_CENTRE,
@@ -71,6 +89,10 @@ def surface_terms(code, s, p, pdot, grad, hv):
                       + s[5 + 3 * k] * pdot[2])
             quad += (d0, d1, d2)[k] * kd
         return SURFACE_OK, s[12] - 0.5 * quad, math.sqrt(dot3(grad, grad))
+    if code == SURF_HEIGHTFIELD:
+        return heightfield_terms(s, p, pdot, grad, hv)
+    if code == SURF_IMPLICIT:
+        return implicit_terms(s, p, pdot, grad, hv)
     # Sphere s = [c, R, sign], cylinder s = [p0, a, R, sign]: φ = ±(R - ρ), ∇φ = ∓u and
     # ∇²φ = ∓(P - u uᵀ)/ρ with P = I (sphere) or I - a aᵀ (cylinder).
     dx, dy, dz = p[0] - s[0], p[1] - s[1], p[2] - s[2]
@@ -93,6 +115,126 @@ def surface_terms(code, s, p, pdot, grad, hv):
         along = s[3 + k] * ap if code == SURF_CYLINDER else 0.0
         hv[k] = -sign * (pdot[k] - along - (ux, uy, uz)[k] * up) / rho
     return SURFACE_OK, sign * (radius - rho), 1.0
+
+
+@kernel(inline="always")
+def _cubic_basis(s):
+    """The uniform cubic B-spline basis B_a(s), B_a'(s), B_a''(s), a = 0..3 (``bspline``)."""
+    r = 1.0 - s
+    s2 = s * s
+    s3 = s2 * s
+    return ((r * r * r / 6.0, (3.0 * s3 - 6.0 * s2 + 4.0) / 6.0,
+             (-3.0 * s3 + 3.0 * s2 + 3.0 * s + 1.0) / 6.0, s3 / 6.0),
+            (-0.5 * r * r, 1.5 * s2 - 2.0 * s, -1.5 * s2 + s + 0.5, 0.5 * s2),
+            (r, 3.0 * s - 2.0, 1.0 - 3.0 * s, s))
+
+
+@kernel
+def heightfield_terms(s, p, pdot, grad, hv):
+    """φ, ∇φ, ∇²φ ṗ of a heightfield record (``model.freeform.heightfield``).
+
+    s = [o, e_u, e_v, a, 1/Δu, 1/Δv, σ, data offset], data = [n_u, n_v, C row-major]:
+    (u, v, w) = Rᵀ(p - o), h the bicubic B-spline of C, φ = σ(h - w), ∇φ = σ R [h_u, h_v,
+    -1] and ∇²φ ṗ = σ (e_u, e_v) ∇²h (e_u, e_v)ᵀ ṗ.
+    """
+    o = int(s[SURF_DATA])
+    nu, nv = int(s[o]), int(s[o + 1])
+    c0, ncol = o + 2, nv + 2
+    d0, d1, d2 = p[0] - s[0], p[1] - s[1], p[2] - s[2]
+    u = s[3] * d0 + s[4] * d1 + s[5] * d2
+    v = s[6] * d0 + s[7] * d1 + s[8] * d2
+    w = s[9] * d0 + s[10] * d1 + s[11] * d2
+    x, y = u * s[12], v * s[13]
+    i = min(max(math.floor(x), 0), nu - 2)
+    j = min(max(math.floor(y), 0), nv - 2)
+    bu, du, ddu = _cubic_basis(x - i)
+    bv, dv, ddv = _cubic_basis(y - j)
+    h = hu = hv_ = huu = huv = hvv = 0.0
+    for a in range(4):
+        row = c0 + (i + a) * ncol + j
+        for b in range(4):
+            c = s[row + b]
+            h += c * bu[a] * bv[b]
+            hu += c * du[a] * bv[b]
+            hv_ += c * bu[a] * dv[b]
+            huu += c * ddu[a] * bv[b]
+            huv += c * du[a] * dv[b]
+            hvv += c * bu[a] * ddv[b]
+    hu *= s[12]
+    hv_ *= s[13]
+    huu *= s[12] * s[12]
+    huv *= s[12] * s[13]
+    hvv *= s[13] * s[13]
+    sigma = s[14]
+    pu = s[3] * pdot[0] + s[4] * pdot[1] + s[5] * pdot[2]
+    pv = s[6] * pdot[0] + s[7] * pdot[1] + s[8] * pdot[2]
+    gu, gv = huu * pu + huv * pv, huv * pu + hvv * pv
+    for k in range(3):
+        grad[k] = sigma * (hu * s[3 + k] + hv_ * s[6 + k] - s[9 + k])
+        hv[k] = sigma * (gu * s[3 + k] + gv * s[6 + k])
+    return SURFACE_OK, sigma * (h - w), math.sqrt(dot3(grad, grad))
+
+
+@kernel
+def implicit_terms(s, p, pdot, grad, hv):
+    """φ, ∇φ, ∇²φ ṗ of an implicit record: a straight-line program (``model.freeform.implicit``).
+
+    data = [n_ops, n_regs, 10 output registers, per op (code, destination, a, b), then
+    n_regs floats of scratch]: registers 0-2 hold x, y, z, an op writes reg[destination]
+    from reg[a] (and reg[b]; OP_CONST writes a itself), and the outputs are φ, ∇φ (3) and
+    the Hessian's upper triangle (xx, xy, xz, yy, yz, zz). A domain error (log of a
+    negative number) gives NaN, which the loops' finiteness checks report.
+    """
+    o = int(s[SURF_DATA])
+    n_ops, n_regs = int(s[o]), int(s[o + 1])
+    outs = o + 2
+    ops = outs + 10
+    reg = s[ops + 4 * n_ops:ops + 4 * n_ops + n_regs]  # the record's own scratch
+    reg[0], reg[1], reg[2] = p[0], p[1], p[2]
+    for k in range(n_ops):
+        base = ops + 4 * k
+        code, dst = int(s[base]), int(s[base + 1])
+        a, b = s[base + 2], s[base + 3]
+        if code == OP_CONST:
+            reg[dst] = a
+            continue
+        x = reg[int(a)]
+        if code == OP_ADD:
+            reg[dst] = x + reg[int(b)]
+        elif code == OP_MUL:
+            reg[dst] = x * reg[int(b)]
+        elif code == OP_POW:
+            reg[dst] = x ** reg[int(b)]
+        elif code == OP_NEG:
+            reg[dst] = -x
+        elif code == OP_SIN:
+            reg[dst] = math.sin(x)
+        elif code == OP_COS:
+            reg[dst] = math.cos(x)
+        elif code == OP_EXP:
+            reg[dst] = math.exp(x)
+        elif code == OP_LOG:
+            reg[dst] = math.log(x)
+        elif code == OP_SQRT:
+            reg[dst] = math.sqrt(x)
+        elif code == OP_TANH:
+            reg[dst] = math.tanh(x)
+        elif code == OP_TAN:
+            reg[dst] = math.tan(x)
+        elif code == OP_ATAN:
+            reg[dst] = math.atan(x)
+        elif code == OP_SINH:
+            reg[dst] = math.sinh(x)
+        elif code == OP_COSH:
+            reg[dst] = math.cosh(x)
+    for k in range(3):
+        grad[k] = reg[int(s[outs + 1 + k])]
+    hxx, hxy, hxz = reg[int(s[outs + 4])], reg[int(s[outs + 5])], reg[int(s[outs + 6])]
+    hyy, hyz, hzz = reg[int(s[outs + 7])], reg[int(s[outs + 8])], reg[int(s[outs + 9])]
+    hv[0] = hxx * pdot[0] + hxy * pdot[1] + hxz * pdot[2]
+    hv[1] = hxy * pdot[0] + hyy * pdot[1] + hyz * pdot[2]
+    hv[2] = hxz * pdot[0] + hyz * pdot[1] + hzz * pdot[2]
+    return SURFACE_OK, reg[int(s[outs])], math.sqrt(dot3(grad, grad))
 
 
 # ---------------------------------------------------------------- small linear algebra

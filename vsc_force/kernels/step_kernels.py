@@ -174,8 +174,8 @@ def _surfaces(ipar, fpar, W):
     dJq = W[ipar[R_DJQ]:ipar[R_DJQ] + nv]
     for i in range(m):
         o = ipar[H_SURF_F] + i * SURF_STRIDE
-        status, phi, _ = prim.surface_terms(ipar[ipar[H_SURF_I] + i], fpar[o:o + SURF_STRIDE],
-                                            p, pdot, D[i], dD[i])
+        status, phi, _ = prim.surface_terms(ipar[ipar[H_SURF_I] + i], fpar[o:], p, pdot,
+                                            D[i], dD[i])
         if status != SURFACE_OK:
             return status
         r[i] = phi

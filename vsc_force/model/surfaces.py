@@ -11,7 +11,7 @@ against its estimate (Eq. 12, :meth:`Surface.moved`).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -404,13 +404,19 @@ def _rotation(value) -> np.ndarray:
     return R
 
 
-SURFACE_KINDS: dict[str, type[Surface]] = {"plane": Plane, "sphere": Sphere,
+SURFACE_KINDS: dict[str, Callable[..., Surface]] = {"plane": Plane, "sphere": Sphere,
                                            "cylinder": Cylinder, "ellipsoid": Ellipsoid}
 _SURFACE_KEYS = {"plane": ("point", "normal"), "sphere": ("center", "radius", "side"),
                  "cylinder": ("point", "axis", "radius", "side"),
                  "ellipsoid": ("center", "semi_axes", "rotation", "rpy", "side")}
 _REQUIRED_KEYS = {"plane": ("point", "normal"), "sphere": ("center", "radius"),
                   "cylinder": ("point", "axis", "radius"), "ellipsoid": ("center", "semi_axes")}
+
+
+def register_kind(kind: str, build: Callable[..., Surface], keys: Sequence[str],
+                  required: Sequence[str]) -> None:
+    """Add a surface kind to the scenario tables: its builder, keys and required keys."""
+    SURFACE_KINDS[kind], _SURFACE_KEYS[kind], _REQUIRED_KEYS[kind] = build, keys, required
 
 
 MOTION_KEYS = ("tilt", "tilt_axis", "shift", "shift_direction")
@@ -471,6 +477,8 @@ def surface_from_spec(spec: Mapping) -> Surface:
         InvalidSurface: Unknown kind (lists the kinds), missing or unknown keys (lists the
             valid keys), or invalid parameters.
     """
+    from . import freeform  # noqa: F401  (registers the freeform kinds)
+
     kind = check_kind_table(spec, "surface", SURFACE_KINDS,
                             {k: [*v, *MOTION_KEYS] for k, v in _SURFACE_KEYS.items()},
                             _REQUIRED_KEYS, InvalidSurface)
