@@ -47,8 +47,9 @@ PSI_ISTRIDE = 4   # code, then joint: idx_q, idx_v, nq; rpy: angle, slot
 PSI_FSTRIDE = 10  # joint: k; position: k d, o; rpy: k, R0ᵀ (row-major)
 
 # ---------------------------------------------------------------- trajectories
-TRAJ_EXTERNAL, TRAJ_COSINE, TRAJ_CONSTANT, TRAJ_CIRCLE, TRAJ_MINJERK, TRAJ_TABLE = range(6)
-TRAJ_ISTRIDE = 4  # kind, dim, i0, i1 (circle axes; table breakpoints)
+(TRAJ_EXTERNAL, TRAJ_COSINE, TRAJ_CONSTANT, TRAJ_CIRCLE, TRAJ_MINJERK, TRAJ_TABLE,
+ TRAJ_PPOLY) = range(7)
+TRAJ_ISTRIDE = 4  # kind, dim, i0, i1 (circle axes; table breakpoints; ppoly breaks, order)
 
 # ---------------------------------------------------------------- disturbances
 DIST_NONE, DIST_CONSTANT, DIST_SINE1, DIST_SINE, DIST_PYTHON = range(5)

@@ -16,6 +16,7 @@ from .layout import (
     TRAJ_COSINE,
     TRAJ_EXTERNAL,
     TRAJ_MINJERK,
+    TRAJ_PPOLY,
     TRAJ_TABLE,
 )
 
@@ -129,5 +130,31 @@ def trajectory(t, ipar, fpar, rec, o, x, dx, ddx):
             else:
                 dx[i] = (3 * a3 * s + 2 * a2) * s + a1
                 ddx[i] = 6 * a3 * s + 2 * a2
+    elif kind == TRAJ_PPOLY:
+        # A piecewise polynomial of order K (``model.paths.PiecewisePath``): breaks x_k,
+        # c[k, i, :] of (t - x_i)^(K-1-k); held outside [x_0, x_nb-1] with zero rates.
+        nb, order = ipar[rec + 2], ipar[rec + 3]
+        lo, hi = fpar[b], fpar[b + nb - 1]
+        outside = t <= lo or t >= hi
+        tc = min(max(t, lo), hi)
+        k = 0
+        top = nb - 2
+        while k < top:
+            mid = (k + top + 1) // 2
+            if fpar[b + mid] <= tc:
+                k = mid
+            else:
+                top = mid - 1
+        s = tc - fpar[b + k]
+        c0 = b + nb
+        for i in range(dim):
+            val = d1 = d2 = 0.0
+            for r in range(order):
+                d2 = d2 * s + 2.0 * d1
+                d1 = d1 * s + val
+                val = val * s + fpar[c0 + (r * (nb - 1) + k) * dim + i]
+            x[i] = val
+            dx[i] = 0.0 if outside else d1
+            ddx[i] = 0.0 if outside else d2
     for i in range(dim):
         x[i] += fpar[o + i]

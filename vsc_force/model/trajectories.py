@@ -8,6 +8,7 @@ derivative, second derivative) at time t [s]. Kinds (scenario ``kind`` key):
 - ``circle``: two components tracing a circle of a given centre, radius and period,
   optionally spun up from rest over ``ramp`` seconds;
 - ``minimum_jerk``: point to point, 10 τ³ - 15 τ⁴ + 6 τ⁵ with τ = (t - start)/duration;
+- ``raster``, ``spiral``: coverage paths of two components (:mod:`.paths`);
 - ``csv``: a table (time column plus one column per component) interpolated with a cubic
   spline (``scipy.interpolate.CubicSpline``).
 
@@ -325,8 +326,15 @@ TRAJECTORY_KINDS = {
                      ("start", "goal", "duration")),
     "csv": (Table, ("path", "columns"), ("path",)),
 }
+
+
+def _coverage_kinds() -> None:
+    from .paths import PATH_KINDS
+
+    TRAJECTORY_KINDS.update(PATH_KINDS)
+    _BROADCAST.extend(PATH_KINDS)
 _COMMON_KEYS = ("kind", "origin")
-_BROADCAST = ("constant", "circle", "minimum_jerk")
+_BROADCAST = ["constant", "circle", "minimum_jerk"]
 
 
 def trajectory_from_spec(spec: Mapping, dim: int, name: str = "trajectory",
@@ -342,6 +350,8 @@ def trajectory_from_spec(spec: Mapping, dim: int, name: str = "trajectory",
     Raises:
         InvalidInput: Unknown kind or key, missing key, wrong length.
     """
+    if "raster" not in TRAJECTORY_KINDS:
+        _coverage_kinds()
     kind = check_kind_table(
         spec, name, TRAJECTORY_KINDS,
         {k: [*entry[1], *(c for c in _COMMON_KEYS if c != "kind")]

@@ -147,8 +147,25 @@ def model_variant(base: Robot, section: Mapping, frame: str, key: str) -> Robot:
     return robot
 
 
-def surface_stack(specs, key: str) -> SurfaceStack:
-    """The surfaces of a list of surface tables (``plant.surfaces``, ``controller.surfaces``)."""
+def _with_paths(spec, base_dir: Path | None):
+    """A surface table whose file keys (``heights``, ``path``, nested in ``of``) are absolute."""
+    if base_dir is None or not isinstance(spec, Mapping):
+        return spec
+    out = dict(spec)
+    for name in ("heights", "path"):
+        if isinstance(out.get(name), str) and not Path(out[name]).is_absolute():
+            out[name] = str(Path(base_dir) / out[name])
+    if "of" in out:
+        out["of"] = _with_paths(out["of"], base_dir)
+    return out
+
+
+def surface_stack(specs, key: str, base_dir: Path | None = None) -> SurfaceStack:
+    """The surfaces of a list of surface tables (``plant.surfaces``, ``controller.surfaces``).
+
+    File keys of freeform surfaces (a heightfield's ``heights``, a mesh's ``path``) are
+    resolved against ``base_dir`` (the scenario file's folder).
+    """
     if not specs:
         raise ScenarioError(f"{key}: at least one surface is needed")
     surfaces = []
@@ -162,7 +179,7 @@ def surface_stack(specs, key: str) -> SurfaceStack:
                     raise ScenarioError(f"{key}.{i}.{name}: {shown(value)} is too large (its "
                                         "norm overflows); give a direction of moderate size")
         with key_context(f"{key}.{i}"):
-            surfaces.append(surface_from_spec(spec))
+            surfaces.append(surface_from_spec(_with_paths(spec, base_dir)))
     with key_context(key):
         return SurfaceStack(surfaces)
 

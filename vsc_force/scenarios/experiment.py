@@ -376,8 +376,10 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
         base.frame_id(frame)
     robot = model_variant(base, data["plant"], frame, "plant")
     robot_hat = model_variant(base, data["controller"], frame, "controller")
-    true_surfaces = surface_stack(data["plant"]["surfaces"], "plant.surfaces")
-    hat_surfaces = surface_stack(data["controller"]["surfaces"], "controller.surfaces")
+    true_surfaces = surface_stack(data["plant"]["surfaces"], "plant.surfaces",
+                                  scenario.base_dir)
+    hat_surfaces = surface_stack(data["controller"]["surfaces"], "controller.surfaces",
+                                 scenario.base_dir)
     m, nv = true_surfaces.m, base.nv
     if hat_surfaces.m != m:
         raise ScenarioError(f"controller.surfaces: the controller estimates {hat_surfaces.m} "
@@ -451,7 +453,7 @@ def build_experiment(scenario: Scenario, base_robot: Robot | None = None) -> Exp
                             ctrl["boundary_layer"])
     configured = bounds_from(ctrl.get("bounds"))
     worlds = world_samples(data, base, frame, psi, max_condition,
-                            robot.frame_position(q0, frame))
+                            robot.frame_position(q0, frame), base_dir=scenario.base_dir)
     experiment = Experiment(
         scenario=scenario, robot=robot, robot_hat=robot_hat, coordinates=coords,
         coordinates_hat=coords_hat, plant=plant, controller=None,  # type: ignore[arg-type]

@@ -116,7 +116,7 @@ def plant_variant(plant: Mapping, assignment: Mapping[str, float]) -> dict:
 
 
 def world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate],
-                  max_condition: float, p0: np.ndarray) -> list[WorldSample]:
+                  max_condition: float, p0: np.ndarray, base_dir=None) -> list[WorldSample]:
     """The nominal world, the box's vertices (at most max_world_samples) and its centre.
 
     Errors in the nominal world name the scenario key (``plant...``,
@@ -141,7 +141,7 @@ def world_samples(data: Mapping, base: Robot, frame: str, psi: list[Coordinate],
         plant = plant_variant(data["plant"], assignment)
         label = ", ".join(f"{k}={v:g}" for k, v in assignment.items()) or "nominal"
         robot = model_variant(base, plant, frame, "plant")
-        surfaces = surface_stack(plant["surfaces"], "plant.surfaces")
+        surfaces = surface_stack(plant["surfaces"], "plant.surfaces", base_dir)
         where = "uncertainty" if assignment else "controller.coordinates"
         check_independent(surfaces, p0, f"uncertainty (world sample {label})")
         with key_context(f"{where} (world sample {label})" if assignment else where):

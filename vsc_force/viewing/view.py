@@ -26,8 +26,10 @@ def _scene_objects(result: SimulationResult):
     base = load_base_robot(data, scenario.base_dir)
     frame = data["robot"]["contact_frame"]
     robot = model_variant(base, data["plant"], frame, "plant")
-    true_surfaces = list(surface_stack(data["plant"]["surfaces"], "plant.surfaces"))
-    estimated = list(surface_stack(data["controller"]["surfaces"], "controller.surfaces"))
+    true_surfaces = list(surface_stack(data["plant"]["surfaces"], "plant.surfaces",
+                                       scenario.base_dir))
+    estimated = list(surface_stack(data["controller"]["surfaces"], "controller.surfaces",
+                                   scenario.base_dir))
     return robot, frame, true_surfaces, estimated
 
 
