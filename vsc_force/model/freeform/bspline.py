@@ -39,6 +39,26 @@ def coefficients(heights: np.ndarray) -> np.ndarray:
     return _solve_matrix(h.shape[0]) @ h @ _solve_matrix(h.shape[1]).T
 
 
+def fitted_nodes(heights: np.ndarray, nodes: tuple[int, int]) -> np.ndarray:
+    """Least-squares node heights on a coarser grid of the same rectangle.
+
+    The values g (nodes) whose interpolant h_g best fits the samples in least squares,
+    Σ_kl (h_g(u_k, v_l) - h_kl)², with the samples on their own uniform grid spanning the
+    same rectangle. The tensor-product problem separates: g = A_u⁺ H A_v⁺ᵀ with
+    A = B S, B the basis at the samples and S of :func:`_solve_matrix`.
+    """
+    h = np.asarray(heights, dtype=float)
+    mats = []
+    for n_samples, n in zip(h.shape, nodes, strict=True):
+        x = np.linspace(0.0, n - 1.0, n_samples)
+        B = np.zeros((n_samples, n + 2))
+        for k, xk in enumerate(x):
+            i, s = cell(xk, n)
+            B[k, i:i + 4] = basis(s)[0]
+        mats.append(np.linalg.pinv(B @ _solve_matrix(n)))
+    return mats[0] @ h @ mats[1].T
+
+
 def basis(s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(B_a(s), B_a'(s), B_a''(s)) for a = 0..3, the uniform cubic basis and its derivatives."""
     r = 1.0 - s

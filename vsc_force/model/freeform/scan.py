@@ -4,9 +4,11 @@
 tilt = θ, seed = k}`` samples the true surface's height along the grid's axis every Δ
 [m] over a rectangle, adds independent Gaussian noise N(0, σ_n²) [m] to every node and
 the offset δ [m] along the axis, and fits the C² heightfield of
-:class:`~.heightfield.HeightField` through the result; the motion keys (``tilt`` about
-``tilt_axis`` through the grid's centre, ``shift``) add the scan's rigid registration
-error. This is the estimate Φ̂ of Eq. (12): the same kind of object as the truth with
+:class:`~.heightfield.HeightField` to the result: through every sample (``fit_spacing``
+= Δ, the default) or, with a coarser ``fit_spacing``, the least-squares fit whose nodes
+are that far apart (``bspline.fitted_nodes``), which averages the noise; the motion keys
+(``tilt`` about ``tilt_axis`` through the grid's centre, ``shift``) add the scan's rigid
+registration error. This is the estimate Φ̂ of Eq. (12): the same kind of object as the truth with
 other numbers.
 """
 
@@ -19,10 +21,11 @@ import numpy as np
 from ...exceptions import InvalidSurface
 from ...validation import integer, real, vector
 from ..surfaces import Surface, surface_from_spec
+from . import bspline
 from .heightfield import HeightField, grid_frame
 
-KEYS = ("of", "resolution", "noise_std", "offset", "seed", "region", "origin", "size",
-        "axis", "u_axis")
+KEYS = ("of", "resolution", "noise_std", "offset", "seed", "fit_spacing", "region", "origin",
+        "size", "axis", "u_axis")
 REQUIRED = ("of", "resolution")
 
 
@@ -52,7 +55,8 @@ def sample_height(surface: Surface, base: np.ndarray, axis: np.ndarray,
 
 
 def scan(of: Mapping | Surface, resolution: float, noise_std: float = 0.0,
-         offset: float = 0.0, seed: int = 0, region: Sequence[float] | None = None,
+         offset: float = 0.0, seed: int = 0, fit_spacing: float | None = None,
+         region: Sequence[float] | None = None,
          origin: Sequence[float] | None = None, size: Sequence[float] | None = None,
          axis: Sequence[float] | None = None, u_axis: Sequence[float] | None = None
          ) -> HeightField:
@@ -64,6 +68,8 @@ def scan(of: Mapping | Surface, resolution: float, noise_std: float = 0.0,
         noise_std: σ_n, the standard deviation of the height noise [m].
         offset: δ, added to every height along the axis [m].
         seed: Seed of the noise (``numpy.random.default_rng``).
+        fit_spacing: Node spacing of the fitted heightfield [m] (≥ resolution; default the
+            resolution: the interpolant of the samples).
         region: [u_0, v_0, u_1, v_1] [m] in a true heightfield's grid coordinates
             (default its whole grid).
         origin: The scan grid's corner [m] (3), for a true surface of another kind.
@@ -113,6 +119,16 @@ def scan(of: Mapping | Surface, resolution: float, noise_std: float = 0.0,
                 w = sample_height(truth, base, R[:, 2], w)
             heights[i, j] = w
     heights += delta + sigma * rng.standard_normal(heights.shape)
+    spacing = res
+    if fit_spacing is not None:
+        fit = real(fit_spacing, "scan: fit_spacing [m]", positive=True, error=InvalidSurface)
+        if fit < res:
+            raise InvalidSurface(f"scan: fit_spacing must be >= the resolution {res} m, got "
+                                 f"{fit}")
+        span = (counts - 1) * res
+        nodes = np.maximum(np.round(span / fit).astype(int) + 1, 4)
+        heights = bspline.fitted_nodes(heights, tuple(nodes))
+        spacing = span / (nodes - 1)
     side = truth.side if isinstance(truth, HeightField) else (
         "below" if truth.gradient(corner + heights[0, 0] * R[:, 2]) @ R[:, 2] < 0 else "above")
-    return HeightField(heights, corner, res, axis=R[:, 2], u_axis=R[:, 0], side=side)
+    return HeightField(heights, corner, spacing, axis=R[:, 2], u_axis=R[:, 0], side=side)
