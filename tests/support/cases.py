@@ -67,7 +67,7 @@ CASES = (
     Case("kinova", "j2s6s200_end_effector", rpy=False,
          joints=("j2s6s200_joint_4", "j2s6s200_joint_5", "j2s6s200_joint_6")),
 )
-SURFACE_KINDS = ("plane", "sphere", "cylinder", "ellipsoid", "two-planes")
+SURFACE_KINDS = ("plane", "sphere", "cylinder", "ellipsoid", "two-planes", "heightfield")
 
 
 def robot_of(request, case: Case) -> Robot:
@@ -169,7 +169,30 @@ def surfaces_through(p: np.ndarray, kind: str, rng: np.random.Generator,
                 break
         return (SurfaceStack([Plane(point=p, normal=n1), Plane(point=p, normal=2.0 * n2)]),
                 np.array([n1, n2]))
+    if kind == "heightfield":
+        return wavy_heightfield_through(p, rng, planar)
     raise ValueError(kind)
+
+
+def wavy_heightfield_through(p: np.ndarray, rng: np.random.Generator, planar: bool = False):
+    """A random wavy heightfield (40 cm, 1 cm nodes, ±2 cm) through p, and its unit normal."""
+    from vsc_force.model.freeform import HeightField
+
+    axis = random_unit(rng, planar)
+    u_axis = np.array([0.0, 0.0, 1.0]) if planar else None
+    k1, k2, f1, f2 = rng.uniform(5, 15), rng.uniform(5, 15), *rng.uniform(0, 6, 2)
+    amp = rng.uniform(0.005, 0.02)
+    side = str(rng.choice(["below", "above"]))
+    probe = HeightField(np.zeros((4, 4)), p, 0.1, axis=axis, u_axis=u_axis)
+    corner = p - probe.frame[:, :2] @ rng.uniform(0.1, 0.3, 2)
+    surface = HeightField.from_function(
+        lambda u, v: amp * np.sin(k1 * u + f1) * np.cos(k2 * v + f2), corner, 0.01, (41, 41),
+        axis=axis, u_axis=u_axis, side=side)
+    u, v, w = surface.local(p)
+    surface = HeightField(surface.heights, corner + (w - surface.height(u, v)[0]) * axis,
+                          0.01, axis=axis, u_axis=u_axis, side=side)
+    n = surface.gradient(p)
+    return SurfaceStack([surface]), (n / np.linalg.norm(n))[None]
 
 
 def coordinates_for(robot: Robot, case: Case, q: np.ndarray, kind: str,
