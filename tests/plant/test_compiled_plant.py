@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from support.cases import wavy_heightfield_through
 
 from vsc_force.exceptions import (
     FrozenParameter,
@@ -115,6 +116,10 @@ def surfaces_through(kind, p, rng):
         return [Plane(p, n1), Ellipsoid(p + axes * n2, axes, side="inside")]
     if kind == "plane+sphere":
         return [Plane(p, n1), Sphere(p + 0.2 * n2, 0.2, side="inside")]
+    if kind == "heightfield":  # a wavy grid through p (tests/support/cases.py)
+        return list(wavy_heightfield_through(p, rng)[0])
+    if kind == "plane+heightfield":
+        return [Plane(p, n1), *wavy_heightfield_through(p, rng)[0]]
     if kind == "three":
         return [Plane(p, n1), Cylinder(p - 0.25 * n2, np.cross(n2, n3), 0.25), Plane(p, n3)]
     raise AssertionError(kind)
@@ -134,7 +139,8 @@ def pushing_start(robot, frame, kind, rng, push=30.0):
 ARM_CASES = [(name, kind) for name in ("panda", "ur5", "kinova")
              for kind in ("plane", "sphere", "cylinder", "ellipsoid")]
 ARM_CASES += [("panda", "plane+sphere"), ("ur5", "three"), ("kinova", "plane+sphere"),
-              ("ur5", "plane+ellipsoid")]
+              ("ur5", "plane+ellipsoid"), ("panda", "heightfield"), ("ur5", "heightfield"),
+              ("kinova", "plane+heightfield")]
 
 
 @needs_numba
