@@ -179,8 +179,9 @@ def heightfield_terms(s, p, pdot, grad, hv):
 def implicit_terms(s, p, pdot, grad, hv):
     """φ, ∇φ, ∇²φ ṗ of an implicit record: a straight-line program (``model.freeform.implicit``).
 
-    data = [n_ops, n_regs, 10 output registers, per op (code, destination, a, b), then
-    n_regs floats of scratch]: registers 0-2 hold x, y, z, an op writes reg[destination]
+    s = [A (row-major), b, ..., data offset], data = [n_ops, n_regs, 10 output registers,
+    per op (code, destination, a, b), then n_regs floats of scratch]: registers 0-2 hold
+    x = A p + b (the motion keys' map), an op writes reg[destination]
     from reg[a] (and reg[b]; OP_CONST writes a itself), and the outputs are φ, ∇φ (3) and
     the Hessian's upper triangle (xx, xy, xz, yy, yz, zz). A domain error (log of a
     negative number) gives NaN, which the loops' finiteness checks report.
@@ -190,7 +191,8 @@ def implicit_terms(s, p, pdot, grad, hv):
     outs = o + 2
     ops = outs + 10
     reg = s[ops + 4 * n_ops:ops + 4 * n_ops + n_regs]  # the record's own scratch
-    reg[0], reg[1], reg[2] = p[0], p[1], p[2]
+    for r in range(3):  # x = A p + b (the motion keys), s = [A row-major, b]
+        reg[r] = s[3 * r] * p[0] + s[3 * r + 1] * p[1] + s[3 * r + 2] * p[2] + s[9 + r]
     for k in range(n_ops):
         base = ops + 4 * k
         code, dst = int(s[base]), int(s[base + 1])
@@ -227,13 +229,19 @@ def implicit_terms(s, p, pdot, grad, hv):
             reg[dst] = math.sinh(x)
         elif code == OP_COSH:
             reg[dst] = math.cosh(x)
-    for k in range(3):
-        grad[k] = reg[int(s[outs + 1 + k])]
+    # ∇φ = Aᵀ ∇f, ∇²φ ṗ = Aᵀ ∇²f (A ṗ)
+    g0, g1, g2 = reg[int(s[outs + 1])], reg[int(s[outs + 2])], reg[int(s[outs + 3])]
     hxx, hxy, hxz = reg[int(s[outs + 4])], reg[int(s[outs + 5])], reg[int(s[outs + 6])]
     hyy, hyz, hzz = reg[int(s[outs + 7])], reg[int(s[outs + 8])], reg[int(s[outs + 9])]
-    hv[0] = hxx * pdot[0] + hxy * pdot[1] + hxz * pdot[2]
-    hv[1] = hxy * pdot[0] + hyy * pdot[1] + hyz * pdot[2]
-    hv[2] = hxz * pdot[0] + hyz * pdot[1] + hzz * pdot[2]
+    a0 = s[0] * pdot[0] + s[1] * pdot[1] + s[2] * pdot[2]
+    a1 = s[3] * pdot[0] + s[4] * pdot[1] + s[5] * pdot[2]
+    a2 = s[6] * pdot[0] + s[7] * pdot[1] + s[8] * pdot[2]
+    k0 = hxx * a0 + hxy * a1 + hxz * a2
+    k1 = hxy * a0 + hyy * a1 + hyz * a2
+    k2 = hxz * a0 + hyz * a1 + hzz * a2
+    for k in range(3):
+        grad[k] = s[k] * g0 + s[3 + k] * g1 + s[6 + k] * g2
+        hv[k] = s[k] * k0 + s[3 + k] * k1 + s[6 + k] * k2
     return SURFACE_OK, reg[int(s[outs])], math.sqrt(dot3(grad, grad))
 
 

@@ -9,11 +9,13 @@ importing this package registers their scenario tables with
 from __future__ import annotations
 
 from ..surfaces import register_kind
-from . import heightfield, scan
+from . import heightfield, implicit, scan
 from .heightfield import HeightField
+from .implicit import Implicit
 from .scan import scan as scan_surface
 
 register_kind("heightfield", HeightField, heightfield.KEYS, heightfield.REQUIRED)
 register_kind("scan", scan_surface, scan.KEYS, scan.REQUIRED)
+register_kind("implicit", implicit.implicit, implicit.KEYS, implicit.REQUIRED)
 
-__all__ = ["HeightField", "scan_surface"]
+__all__ = ["HeightField", "Implicit", "scan_surface"]
