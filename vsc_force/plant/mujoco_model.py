@@ -203,9 +203,46 @@ def _z_to(direction: np.ndarray) -> list[float]:
     return _quat(np.column_stack([x, np.cross(z, x), z]))
 
 
-def _surface_geom(mujoco, surface: Surface, r: float, i: int) -> dict:
+HFIELD_REFINE = 2
+"""A heightfield's MuJoCo ``hfield`` has this many nodes per grid spacing (its triangles
+then differ from the C² spline by at most Δ²κ/(8 HFIELD_REFINE²), 0.5 µm at Δ = 2.5 mm and
+κ = 2.6 /m)."""
+HFIELD_BASE = 0.05  # [m] the hfield's thickness below its lowest node
+
+
+def _hfield_geom(mujoco, spec, surface, r: float, i: int) -> dict:
+    """An ``hfield`` of the heightfield's offset surface h - r (1 + ‖∇h‖²)^½.
+
+    That offset is exact for a plane (the normal distance r); the nodes are sampled from
+    the same spline ``HFIELD_REFINE`` times finer than its grid; MuJoCo's columns run
+    along e_u and its rows along e_v.
+    """
+    if surface.side != "below":
+        raise MujocoModelError(f"surface {i} (heightfield, side = {surface.side!r}): a "
+                               "MuJoCo hfield is solid below its heights; give side = 'below'")
+    extent = surface.extent
+    n = (np.array(surface.heights.shape) - 1) * HFIELD_REFINE + 1
+    us, vs = (np.linspace(0.0, extent[k], n[k]) for k in range(2))
+    h = np.empty((n[0], n[1]))
+    for a, u in enumerate(us):
+        for b, v in enumerate(vs):
+            z, g, _ = surface.height(u, v)
+            h[a, b] = z - r * np.sqrt(1.0 + g @ g)
+    lo, span = float(h.min()), max(float(h.max() - h.min()), 1e-9)
+    spec.add_hfield(name=f"hfield_{i}", nrow=int(n[1]), ncol=int(n[0]),
+                    size=[0.5 * extent[0], 0.5 * extent[1], span, HFIELD_BASE],
+                    userdata=((h - lo) / span).T.ravel().tolist())
+    R = surface.frame
+    pos = surface.origin + R[:, :2] @ (0.5 * extent) + R[:, 2] * lo
+    return {"type": mujoco.mjtGeom.mjGEOM_HFIELD, "hfieldname": f"hfield_{i}", "pos": pos,
+            "quat": _quat(R)}
+
+
+def _surface_geom(mujoco, surface: Surface, r: float, i: int, spec=None) -> dict:
     """Geom arguments of the surface offset by r into its material (MuJoCo primitives)."""
     G = mujoco.mjtGeom
+    if surface.kind == "heightfield" and spec is not None:
+        return _hfield_geom(mujoco, spec, surface, r, i)
     side = getattr(surface, "side", "outside")
     if side != "outside":
         raise MujocoModelError(
@@ -236,7 +273,8 @@ def _surface_geom(mujoco, surface: Surface, r: float, i: int) -> dict:
         return {"type": G.mjGEOM_ELLIPSOID, "pos": center, "quat": _quat(rotation),
                 "size": list(radii - r)}
     raise MujocoModelError(f"surface {i}: kind {surface.kind!r} has no MuJoCo geom; valid "
-                           "kinds are ['cylinder', 'ellipsoid', 'plane', 'sphere']")
+                           "kinds are ['cylinder', 'ellipsoid', 'heightfield', 'plane', "
+                           "'sphere'] (a scan of another kind is a heightfield)")
 
 
 def _smaller(radius: float, r: float, i: int, kind: str) -> None:
@@ -313,7 +351,7 @@ def build_world(robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surf
                      pos=pos, contype=1, conaffinity=0, **contact)
     stack = list(surfaces)
     for i, surface in enumerate(stack):
-        args = _surface_geom(mujoco, surface, deep, i)
+        args = _surface_geom(mujoco, surface, deep, i, spec)
         for k in ("pos",):
             args[k] = np.asarray(args[k], dtype=float)
         spec.worldbody.add_geom(name=f"surface_{i}", contype=0, conaffinity=1, **args,
