@@ -148,13 +148,18 @@ def model_variant(base: Robot, section: Mapping, frame: str, key: str) -> Robot:
 
 
 def _with_paths(spec, base_dir: Path | None):
-    """A surface table whose file keys (``heights``, ``path``, nested in ``of``) are absolute."""
+    """A surface table whose file keys (``heights``, ``path``, nested in ``of``) are absolute.
+
+    A relative file is looked for in ``base_dir``, then among the built-in scenarios' files
+    (so that a saved result of a built-in scenario finds its heights from any folder).
+    """
     if base_dir is None or not isinstance(spec, Mapping):
         return spec
     out = dict(spec)
     for name in ("heights", "path"):
         if isinstance(out.get(name), str) and not Path(out[name]).is_absolute():
-            out[name] = str(Path(base_dir) / out[name])
+            here, builtin = Path(base_dir) / out[name], Path(__file__).parent / out[name]
+            out[name] = str(builtin if not here.exists() and builtin.exists() else here)
     if "of" in out:
         out["of"] = _with_paths(out["of"], base_dir)
     return out

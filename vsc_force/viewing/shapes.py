@@ -13,6 +13,7 @@ Pure functions: each returns meshcat objects and placements and sends nothing.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InvalidInput
+from ..exceptions import InvalidInput, VscForceError
 from ..model.surfaces import Cylinder, Ellipsoid, Plane, Sphere, Surface
 
 _Y = np.array([0.0, 1.0, 0.0])
@@ -109,10 +110,57 @@ def surface_shape(surface: Surface, region: np.ndarray, up: np.ndarray, *,
         geometry, T = mg.Ellipsoid(surface.semi_axes), _translation(surface.center)
         T[:3, :3] = surface.rotation
         side = _BACK_SIDE if surface.side == "inside" else _FRONT_SIDE
+    elif surface.kind in ("heightfield", "implicit"):
+        geometry, T, side = freeform_patch(surface, region), np.eye(4), _DOUBLE_SIDE
     else:
         raise InvalidInput(f"cannot draw surface {surface!r}: the viewer draws planes, "
-                           "spheres, cylinders and ellipsoids")
+                           "spheres, cylinders, ellipsoids, heightfields and implicit "
+                           "surfaces")
     return mg.Mesh(geometry, material(color, opacity, side)), T
+
+
+PATCH_NODES = 61
+"""Nodes a side of an implicit surface's drawn patch."""
+
+
+def _grid_faces(nu: int, nv: int) -> np.ndarray:
+    """Two triangles per cell of an nu x nv grid of vertices (row-major)."""
+    i, j = np.meshgrid(np.arange(nu - 1), np.arange(nv - 1), indexing="ij")
+    a = (i * nv + j).ravel()
+    b, c, d = a + nv, a + 1, a + nv + 1
+    return np.concatenate([np.column_stack([a, b, c]), np.column_stack([c, b, d])])
+
+
+def freeform_patch(surface: Surface, region: np.ndarray) -> mg.TriangularMeshGeometry:
+    """A triangle mesh of a heightfield or of an implicit surface.
+
+    A heightfield is drawn over its whole grid, at its nodes; an implicit surface as a
+    patch over the region plus a margin of max(5 cm, 30 %), its heights found along the
+    normal at the region's centre (``model.freeform.scan.sample_height``).
+    """
+    if surface.kind == "heightfield":
+        nu, nv = surface.heights.shape
+        us = np.arange(nu) * surface.spacing[0]
+        vs = np.arange(nv) * surface.spacing[1]
+        points = np.array([surface.point(u, v) for u in us for v in vs])
+        return mg.TriangularMeshGeometry(points, _grid_faces(nu, nv))
+    from ..model.freeform.heightfield import grid_frame
+    from ..model.freeform.scan import sample_height
+
+    centre = surface.closest_point(region.mean(axis=0))
+    R = grid_frame(-surface.gradient(centre), None, surface.kind)
+    coords = (region - centre) @ R[:, :2]
+    half = np.maximum(np.abs(coords).max(axis=0) * 1.3, 0.05)
+    us, vs = (np.linspace(-half[k], half[k], PATCH_NODES) for k in range(2))
+    points = []
+    for u in us:
+        w = 0.0
+        for v in vs:
+            base = centre + R[:, 0] * u + R[:, 1] * v
+            with contextlib.suppress(VscForceError):  # where the line misses the surface,
+                w = sample_height(surface, base, R[:, 2], w)  # the neighbour's height
+            points.append(base + w * R[:, 2])
+    return mg.TriangularMeshGeometry(np.array(points), _grid_faces(PATCH_NODES, PATCH_NODES))
 
 
 def plane_slab(plane: Plane, region: np.ndarray, up: np.ndarray,
