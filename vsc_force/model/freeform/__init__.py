@@ -9,7 +9,7 @@ importing this package registers their scenario tables with
 from __future__ import annotations
 
 from ..surfaces import register_kind
-from . import heightfield, implicit, scan
+from . import heightfield, implicit, mesh, scan
 from .heightfield import HeightField
 from .implicit import Implicit
 from .scan import scan as scan_surface
@@ -17,5 +17,6 @@ from .scan import scan as scan_surface
 register_kind("heightfield", HeightField, heightfield.KEYS, heightfield.REQUIRED)
 register_kind("scan", scan_surface, scan.KEYS, scan.REQUIRED)
 register_kind("implicit", implicit.implicit, implicit.KEYS, implicit.REQUIRED)
+register_kind("mesh", mesh.mesh_surface, mesh.KEYS, mesh.REQUIRED)
 
 __all__ = ["HeightField", "Implicit", "scan_surface"]
