@@ -77,14 +77,13 @@ def test_panda_freeform_whole_raster_against_nominal(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="measured over the first 3 s: MuJoCo's hfield 1.034 mm against the "
-                          "rigid engine's 0.842 mm (23 %, docs/surfaces.md)", strict=False)
 def test_panda_freeform_mujoco_agrees_with_the_rigid_engine(tmp_path):
     pytest.importorskip("mujoco")
-    rigid, _ = run(tmp_path / "rigid", "panda_freeform", 'plant.contact={kind="rigid"}',
-                   "duration=8.0")
+    # The whole raster (docs/surfaces.md: 0.993 mm against 0.994 mm; over only the first
+    # 3 s the two differ by 23 %).
+    rigid, _ = run(tmp_path / "rigid", "panda_freeform", 'plant.contact={kind="rigid"}')
     mj, _ = run(tmp_path / "mujoco", "panda_freeform", 'plant.contact={kind="rigid"}',
-                'plant.engine="mujoco"', "duration=8.0")
+                'plant.engine="mujoco"')
     ratio = mj["max_abs_position_error"] / rigid["max_abs_position_error"]
     assert abs(ratio - 1.0) <= 0.10, ratio
 
