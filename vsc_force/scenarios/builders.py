@@ -147,8 +147,30 @@ def model_variant(base: Robot, section: Mapping, frame: str, key: str) -> Robot:
     return robot
 
 
-def surface_stack(specs, key: str) -> SurfaceStack:
-    """The surfaces of a list of surface tables (``plant.surfaces``, ``controller.surfaces``)."""
+def _with_paths(spec, base_dir: Path | None):
+    """A surface table whose file keys (``heights``, ``path``, nested in ``of``) are absolute.
+
+    A relative file is looked for in ``base_dir``, then among the built-in scenarios' files
+    (so that a saved result of a built-in scenario finds its heights from any folder).
+    """
+    if base_dir is None or not isinstance(spec, Mapping):
+        return spec
+    out = dict(spec)
+    for name in ("heights", "path"):
+        if isinstance(out.get(name), str) and not Path(out[name]).is_absolute():
+            here, builtin = Path(base_dir) / out[name], Path(__file__).parent / out[name]
+            out[name] = str(builtin if not here.exists() and builtin.exists() else here)
+    if "of" in out:
+        out["of"] = _with_paths(out["of"], base_dir)
+    return out
+
+
+def surface_stack(specs, key: str, base_dir: Path | None = None) -> SurfaceStack:
+    """The surfaces of a list of surface tables (``plant.surfaces``, ``controller.surfaces``).
+
+    File keys of freeform surfaces (a heightfield's ``heights``, a mesh's ``path``) are
+    resolved against ``base_dir`` (the scenario file's folder).
+    """
     if not specs:
         raise ScenarioError(f"{key}: at least one surface is needed")
     surfaces = []
@@ -162,7 +184,7 @@ def surface_stack(specs, key: str) -> SurfaceStack:
                     raise ScenarioError(f"{key}.{i}.{name}: {shown(value)} is too large (its "
                                         "norm overflows); give a direction of moderate size")
         with key_context(f"{key}.{i}"):
-            surfaces.append(surface_from_spec(spec))
+            surfaces.append(surface_from_spec(_with_paths(spec, base_dir)))
     with key_context(key):
         return SurfaceStack(surfaces)
 
