@@ -4,7 +4,7 @@
 
 The same N Sobol' worlds (seed 0) on each executor, the workers' start-up included, in
 the order pool 1, pool 2, Dask LocalCluster 2, pool 2 again (the repeat shows the drift).
-Targets (issue 13): two workers at least 1.7 times one; the Dask cluster within 15 % of
+Targets: two workers at least 1.7 times one; the Dask cluster within 15 % of
 the two-process pool. Run it on an otherwise idle machine (``uptime`` is printed).
 """
 

@@ -1,4 +1,4 @@
-"""Issue 12's acceptance of ``friction = "contact"``: MuJoCo's own friction, the realistic sensor.
+"""The agreement required of ``friction = "contact"``: MuJoCo's own friction, the realistic sensor.
 
     PYTHONPATH=$PWD python benchmarks/mujoco_contact.py [--scenarios a,b] [--duration s]
         [--friction contact|explicit] [--set key=value ...] [--json out.json]
@@ -32,7 +32,7 @@ REALISTIC_SENSOR = ("plant.sensor.noise_std=0.3", "plant.sensor.bias=0.2",
                     "plant.sensor.spikes={ rate_hz = 2.0, magnitude = 500.0 }")
 WINDOW = 0.05  # [s] moving mean of the true force
 SETTLE = 0.2   # [s]
-EXCUSED = {"ums2": (1.9, 2.1)}  # [s] the UMS-2's force reversal window (issue 12)
+EXCUSED = {"ums2": (1.9, 2.1)}  # [s] the UMS-2's force reversal window
 
 
 def overrides(duration: float | None = None, friction: str = "contact",

@@ -4,8 +4,8 @@
         [--kinds vsc,nominal] [--scenarios a,b] [--json out.json]
 
 Prints one markdown row per (scenario, controller): max |e_p| [mm], rms e_f [N], lift-offs,
-max penetration [mm] on each engine, and whether the MuJoCo run meets the acceptance of
-issue 12 (max |e_p| within 10 %, rms e_f within 25 % or 0.05 N, no contact lost). Both
+max penetration [mm] on each engine, and whether the MuJoCo run agrees with the rigid one
+(max |e_p| within 10 %, rms e_f within 25 % or 0.05 N, no contact lost). Both
 engines run the rigid contact (a scenario's compliant ``[plant.contact]`` is replaced).
 """
 
@@ -43,7 +43,7 @@ def run(name: str, kind: str, engine: str, friction: str) -> dict:
 
 
 def agrees(rigid: dict, mj: dict) -> bool:
-    """Issue 12's acceptance for friction = "explicit"."""
+    """The engines' agreement for friction = "explicit"."""
     if "error" in rigid or "error" in mj:
         return False
     ep = abs(mj["max_ep_mm"] - rigid["max_ep_mm"]) <= 0.10 * rigid["max_ep_mm"]

@@ -204,7 +204,7 @@ def _cmd_run(args) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/summary.json and {out}/result.npz")
     status = result.info.get("approach_status")
-    if status not in (None, "touched"):  # [approach] (issue 15)
+    if status not in (None, "touched"):  # [approach]
         print(f"vsc-force: approach failed: {status}", file=sys.stderr)
         return APPROACH_FAILED
     return 0

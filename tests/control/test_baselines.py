@@ -4,7 +4,7 @@ The laws are checked against facts computed without them: Pinocchio's forward dy
 (``pin.aba``) for the accelerations the OSC commands, the finite-difference gradient of the
 spring energy for the impedance at rest, and the closed form of a critically damped error.
 The scenario tests run each kind on every built-in scenario (short in CI, full under
-``-m slow``) and the acceptance of issue 16 on the nominal world.
+``-m slow``) and the comparison's requirements on the nominal world.
 """
 
 from __future__ import annotations

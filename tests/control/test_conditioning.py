@@ -1,4 +1,4 @@
-"""Controller input conditioning and the sampling checks of issue 11."""
+"""Controller input conditioning and the sampling checks."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The compliant contact plant of issue 11: energy, static penetration, the rigid limit.
+"""The compliant contact plant: energy, static penetration, the rigid limit.
 
 The closed-form tests run on both engines (``jit``: compiled, numpy).
 """

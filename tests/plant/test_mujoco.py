@@ -1,4 +1,4 @@
-"""The MuJoCo plant engine against Pinocchio, statics and the rigid plant (issue 12)."""
+"""The MuJoCo plant engine against Pinocchio, statics and the rigid plant."""
 
 from __future__ import annotations
 
@@ -214,7 +214,7 @@ def test_cli_errors_are_one_line(capsys):
 
 
 def _agree(rigid, mj):
-    """Issue 12's acceptance: max |e_p| within 10 %, rms e_f within 25 % or 0.05 N."""
+    """The engines agree: max |e_p| within 10 %, rms e_f within 25 % or 0.05 N."""
     a, b = rigid.summary(), mj.summary()
     assert abs(b["max_abs_position_error"] - a["max_abs_position_error"]) <= \
         0.10 * a["max_abs_position_error"]

@@ -1,4 +1,4 @@
-"""MuJoCo's contact reference without J̇ v: the lift-off it causes and its correction (issue 12).
+"""MuJoCo's contact reference without J̇ v: the lift-off it causes and its correction.
 
 An arm sweeping its tool along a wall tangent to the tool's circle: the circle curves away
 from the wall (centripetal ω²ρ toward the axis), the term MuJoCo's soft contact leaves out

@@ -1,4 +1,4 @@
-"""MuJoCo's own contact friction while sliding: the hops and the cone correction (issue 12).
+"""MuJoCo's own contact friction while sliding: the hops and the cone correction.
 
 The UMS-2 pushes its wall with τ = g + Jᵀ(30 N n̂) plus 15 N up the vertical joint, no
 controller (benchmarks/mujoco_hops.py): the tool slides up the wall pressing about 27 N.

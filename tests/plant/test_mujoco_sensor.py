@@ -1,4 +1,4 @@
-"""The realistic sensor's low-pass fed MuJoCo's force of every engine step (issue 12)."""
+"""The realistic sensor's low-pass fed MuJoCo's force of every engine step."""
 
 from __future__ import annotations
 

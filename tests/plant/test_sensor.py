@@ -1,4 +1,4 @@
-"""The force sensor of issue 11: each stage against an independent fact."""
+"""The force sensor: each stage against an independent fact."""
 
 from __future__ import annotations
 

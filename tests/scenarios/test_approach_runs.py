@@ -1,10 +1,10 @@
-"""Runs that start in free space: ums2_approach and panda_approach (issue 15).
+"""Runs that start in free space: ums2_approach and panda_approach.
 
 Short runs start 1 cm from the estimated surface and end 0.55 s after touch-down: the rigid
 UMS-2 stays in CI, the compliant, MuJoCo and Panda ones and the full-length runs are
 ``slow``. The 10 % force band is a max over every sample, so the acceptance runs switch the
 sensor's one-sample spikes off; with the scenario's spikes on, the short run is a strict
-xfail without issue 11's outlier hold and a plain test with it (docs/approach.md)."""
+xfail without the conditioning's outlier hold and a plain test with it (docs/approach.md)."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def _run(name, *sets, duration=None):
 
 
 def _accept(result, summary, settle_samples=True):
-    """The acceptance of issue 15 on one run."""
+    """What an approach run must meet: touched, at most one lift-off, force and position bands."""
     assert summary["approach_status"] == TOUCHED
     t_c = summary["touch_down_time"]
     assert t_c is not None and t_c > 0.0
@@ -90,14 +90,14 @@ def test_ums2_short_rigid():
                                                       / summary["mean_desired_force"])
 
 
-# Issue 11's conditioning replaces an out-of-range reading by the last good one
+# The input conditioning replaces an out-of-range reading by the last good one
 # (``hold_samples``); without it a spike is clamped and the band fails (docs/approach.md).
 HOLDS_OUTLIERS = "hold_samples" in FORCE_INPUT_KEYS
 
 
 @pytest.mark.xfail(not HOLDS_OUTLIERS, strict=True, raises=AssertionError, reason=(
     "the scenario's sensor spikes (2 /s of 500 N, clamped by the conditioning range) move "
-    "the true force 23 % off f_d after settling; rms 3.7 % (docs/approach.md, issue 11)"))
+    "the true force 23 % off f_d after settling; rms 3.7 % (docs/approach.md)"))
 def test_ums2_short_rigid_with_the_scenarios_spikes():
     result, summary = _run("ums2_approach", RIGID, *SHORT, duration=1.05)
     assert summary["sensor_spikes"] > 0

@@ -1,4 +1,4 @@
-"""Issue 14: silent wrong results, hangs, misleading diagnoses and a newcomer's own robot.
+"""Silent wrong results, hangs, misleading diagnoses and a newcomer's own robot.
 
 The newcomer world is a planar 3-joint arm whose URDF is written here, pressing a wall
 tilted 5 deg from the estimate, with friction and a link-mass error, and an explicit yaw

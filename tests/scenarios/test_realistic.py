@@ -1,4 +1,4 @@
-"""Issue 11 acceptance: the paper unchanged by default, spikes survived, realistic worlds."""
+"""The realism layer: the paper unchanged by default, spikes survived, realistic worlds."""
 
 from __future__ import annotations
 

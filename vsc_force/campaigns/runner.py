@@ -146,7 +146,7 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
         "max_abs_torque": _num(summary.get("max_abs_torque")),
         "reaching_time": _num(summary.get("reaching_time")),
     }
-    if "approach_status" in summary:  # [approach] (issue 15): judged from settling on
+    if "approach_status" in summary:  # [approach]: judged from settling on
         out.update(campaign_metrics(summary))
     return out
 

@@ -23,7 +23,7 @@ from ..model.trajectories import Trajectory
 from ..validation import real, vector
 from . import law
 from .bounds import RobustBounds
-from .controller import CONTROLLER_KINDS, ControllerLog, Gains, VscController
+from .controller import ControllerLog, Gains, VscController
 
 
 class TaskSplit(NamedTuple):
@@ -140,32 +140,3 @@ class BaselineController(VscController):
                ddr_pd: np.ndarray, e_f: np.ndarray, f_d: np.ndarray) -> np.ndarray:
         """τ (nv) from the state and the errors of this sample."""
         raise NotImplementedError
-
-
-BASELINE_KINDS = ("osc_force", "impedance")
-ALL_KINDS = CONTROLLER_KINDS + BASELINE_KINDS
-
-
-def build_scenario_controller(ctrl: Mapping, coordinates: ConstraintCoordinates,
-                              selection: ForceSelection, gains: Gains, bounds: RobustBounds,
-                              position: Trajectory, force: Trajectory,
-                              q0: np.ndarray) -> VscController:
-    """The controller of a scenario's ``[controller]`` table, by ``kind``.
-
-    Raises:
-        ScenarioError: An unknown kind (lists all of them) or a bad baseline gain.
-    """
-    kind = ctrl["kind"]
-    if kind not in ALL_KINDS:
-        raise InvalidInput(f"kind must be one of {list(ALL_KINDS)}, got {kind!r}")
-    if kind == "osc_force":
-        from .osc_force import build_osc_force
-
-        return build_osc_force(ctrl.get("osc", {}), coordinates, selection, gains, bounds,
-                               position, force)
-    if kind == "impedance":
-        from .impedance import build_impedance
-
-        return build_impedance(ctrl.get("impedance", {}), coordinates, selection, gains,
-                               bounds, position, force, q0)
-    return VscController(coordinates, selection, gains, bounds, position, force, kind=kind)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.transformed import transformed_dynamics
-from .damping import damping_notes
+from .damping import rule_damping
 
 
 def critical_gain(delay: float) -> float:
@@ -155,3 +155,51 @@ def sampling_notes(experiment) -> tuple[list[str], list[str]]:
                             f"allows K_f <= {chk.kf_max:.3g}; lower Kf or the delay")
     more = damping_notes(experiment, chk.epsilon)
     return warnings + more[0], notes + more[1]
+
+
+def damping_notes(experiment, epsilon: float) -> tuple[list[str], list[str]]:
+    """(warnings, notes) of ``vsc-force check`` on the force-loop damping (ε at the start).
+
+    The note gives the gain and the per-sample loop gain ρ_d = c T_s / m̂ of the damping,
+    which must stay below ρ_c(n) of its delay n (0 for Φ̂̇ from the joint velocity; the
+    sensor's delay, lags and half a sample of the backward difference for ḟ).
+    """
+    stage = getattr(experiment.realism, "stage", None)
+    ctrl = experiment.controller
+    if stage is None or not stage.spec.damping.on or ctrl.kind not in ("vsc", "nominal"):
+        return [], []
+    spec, g, m = stage.spec.damping, ctrl.gains, experiment.m
+    Ts = experiment.scenario.sample_time
+    st = ctrl.coordinates.evaluate(experiment.q0, experiment.v0, check=False)
+    T = ctrl.force_selection.matrix(st.D)
+    m_hat = np.diag(transformed_dynamics(st, L=st.D.T, T=T).M)[:m]
+    c = rule_damping(g.Ks[:m], epsilon if ctrl.kind == "vsc" else 0.0, g.boundary_layer,
+                     ctrl.bounds.delta_M, m_hat, spec.margin)
+    if spec.kind == "force_rate":
+        gain = np.full(m, spec.gain) if spec.gain is not None else c / spec.stiffness
+        sensor = getattr(experiment.realism, "sensor", None)
+        delay = 0.5 + lag_samples(spec.filter_hz, Ts)
+        if sensor is not None:
+            delay += sensor.spec.delay_samples + lag_samples(sensor.spec.bandwidth_hz, Ts)
+        what = f"kappa = {np.round(gain, 6).tolist()} s"
+        c_eff = gain * spec.stiffness if spec.stiffness else None
+    else:
+        gain = np.full(m, spec.gain) if spec.gain is not None else c
+        delay, what, c_eff = 0.0, f"c_a = {np.round(gain, 1).tolist()} N s/m", gain
+    rho_c = critical_gain(delay)
+    notes = [f"force-loop damping ({spec.kind}): {what}; the rule sigma (1 + delta_M/m_hat) "
+             f"(K_s + eps/Delta) gives c = {np.round(c, 1).tolist()} N s/m"]
+    warnings = []
+    if c_eff is not None:
+        rho = float(np.max(c_eff * Ts / m_hat))
+        notes[0] += (f", per-sample gain rho_d = c T_s/m_hat = {rho:.3g} (stable < {rho_c:.3g} "
+                     f"with {delay:.3g} sample(s) of delay)")
+        if rho >= rho_c:
+            warnings.append(f"force-loop damping controller.force_input.damping: rho_d = "
+                            f"{rho:.3g} >= {rho_c:.3g}, the damping is too strong for the "
+                            f"sample time sample_time = {Ts:g} s; lower its gain or margin")
+        if np.any(c_eff < c / spec.margin):
+            warnings.append(f"force-loop damping controller.force_input.damping: c = "
+                            f"{np.round(c_eff, 1).tolist()} N s/m is below the Routh-Hurwitz "
+                            f"bound {np.round(c / spec.margin, 1).tolist()} N s/m")
+    return warnings, notes

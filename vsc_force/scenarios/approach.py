@@ -178,7 +178,7 @@ def campaign_metrics(summary: dict) -> dict:
     The in-contact metrics span the whole run (the free flight, the impact and its bounce);
     here ``max_position_error`` and ``rms_force_error_ratio`` are the after-settling
     entries of :meth:`ApproachRun.summary` (NaN without contact), and ``contact_lost``
-    means no touch-down or more than the one lift-off after it that issue 15 allows.
+    means no touch-down or more than the one lift-off after it that an approach may have.
     """
     def num(key):
         value = summary.get(key)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.baselines import build_scenario_controller
+from ..control.kinds import build_scenario_controller
 from ..control.bounds import (
     BOUND_NAMES,
     BoundsReport,
@@ -105,7 +105,7 @@ class CheckReport:
     coordinates: list[str] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
     start: dict = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)  # sampling and sensor (issue 11)
+    notes: list[str] = field(default_factory=list)  # sampling and sensor
 
     def as_dict(self) -> dict:
         """JSON document with the keys of ``vsc-force check --json``."""
@@ -178,8 +178,8 @@ class Experiment:
     worlds: list[WorldSample]
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
-    realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
-    approach: ApproachPlan | None = None  # [approach] (issue 15)
+    realism: Realism | None = None  # sensor, conditioning, actuators
+    approach: ApproachPlan | None = None  # [approach]
     _report: BoundsReport | None = None
     _check: CheckReport | None = None
 

@@ -93,7 +93,7 @@ SCHEMA: dict[str, Any] = {
         "baumgarte_frequency": NUMBER,
         "sliding_regularization": NUMBER,
         "max_residual": NUMBER,
-        "sensor": _Table("sensor"), "contact": _Table("contact"),       # issue 11
+        "sensor": _Table("sensor"), "contact": _Table("contact"),       # the realism layer
         "torque_limits": STRING_OR_NUMBERS, "joint_limits": STRING,
         "engine": STRING,
         "mujoco": {"timestep": NUMBER, "solref": NUMBERS, "solimp": NUMBERS, "cone": STRING,

@@ -41,8 +41,8 @@ def _event_dict(event) -> dict:
 
 
 # Per-sample sanity limits: a manipulator's contact point does not travel 10 m, nor its
-# joints move at 1e3 rad/s, nor its contact force reach 1e7 N (the blow-ups of issue 14
-# reached 2e6 m and 1e11 N). Far above every built-in scenario (max |F| 60 N, |v| 3).
+# joints move at 1e3 rad/s, nor its contact force reach 1e7 N (the blow-ups seen
+# before these limits reached 2e6 m and 1e11 N). Far above every built-in scenario (max |F| 60 N, |v| 3).
 MAX_TRAVEL = 10.0  # [m]
 MAX_SPEED = 1e3  # [rad/s or m/s]
 MAX_FORCE = 1e7  # [N]
@@ -161,10 +161,10 @@ def simulate(experiment: Experiment, duration: float | None = None,
     T_fixed = (selection.matrix(np.zeros((m, 3))) if selection.kind == "direction"
                else None)  # fixed world directions: T does not depend on the state
     pen_, phase_ = np.zeros((n, m)), np.full(n, CONTACT, dtype=np.int8)  # phase: 0 approach,
-    realism = experiment.realism or build_realism(experiment)  # 1 settle, 2 contact (issue 11)
+    realism = experiment.realism or build_realism(experiment)  # 1 settle, 2 contact
     read, step, advance = realism.read, realism.stage.step, realism.advance
     run = None if experiment.approach is None else ApproachRun(experiment.approach,
-                                                               realism.stage)  # issue 15
+                                                               realism.stage)
     plant.reset(None if run is None else experiment.approach.q_start)
     realism.reset()  # resets the controller too
     q, v = (experiment.q0.copy(), experiment.v0.copy()) if run is None else run.start()
