@@ -58,6 +58,7 @@ def runs(names: list[str] | None) -> list[tuple[str, tuple[str, ...]]]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Record or compare; returns the exit status (1: a run differs)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("mode", choices=("record", "compare"))
     parser.add_argument("file")

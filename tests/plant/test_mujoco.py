@@ -173,7 +173,7 @@ def test_constructor_and_option_errors(ums2):
     with pytest.raises(MujocoModelError, match="no hollow sphere"):
         MujocoPlant(ums2, "tool", [bowl])
     plant = MujocoPlant(ums2, "tool", SurfaceStack([WALL]))
-    with pytest.raises(VscForceError, match="tau must have length 2"):
+    with pytest.raises(VscForceError, match=r"tau \(nv = 2\) must have length 2"):
         plant.advance(0.0, np.zeros(2), np.zeros(2), np.zeros(3), 0.00125)
 
 
@@ -194,7 +194,7 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
 def test_scenario_keys_and_dispatch():
     ex = build_experiment(Scenario.load("ums2_paper", ["plant.engine=mujoco",
                                                        "plant.mujoco.friction=contact"]))
-    assert isinstance(ex.plant, MujocoPlant) and ex.plant.path == "mujoco"
+    assert isinstance(ex.plant, Plant) and ex.plant.path == ex.plant.engine == "mujoco"
     assert not ex.plant.explicit and ex.plant.timestep == pytest.approx(0.0003125)
     assert ex.plant.model_check_error < 1e-9
     with pytest.raises(ScenarioError, match=r"plant.engine must be one of \['rigid', 'mujoco'\]"):

@@ -1,4 +1,4 @@
-"""MuJoCo's own friction agreeing with the rigid plant, with the realistic sensor on MuJoCo (benchmarks/mujoco_contact.py).
+"""MuJoCo agreeing with the rigid plant, with the realistic sensor (benchmarks/mujoco_contact.py).
 
 Both friction modes meet it: ``"explicit"``, and MuJoCo's own friction (``"contact"``) with
 the elliptic cone's correction (``plant.mujoco.cone_correction``, the default), which takes

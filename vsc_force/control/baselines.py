@@ -11,12 +11,11 @@ Derivations: ``docs/comparison.md``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import InvalidInput, ScenarioError
+from ..exceptions import ScenarioError
 from ..model.coordinates import ConstraintCoordinates, CoordinateState, JointCoordinate
 from ..model.forces import ForceSelection
 from ..model.trajectories import Trajectory

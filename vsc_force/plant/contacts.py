@@ -153,6 +153,53 @@ class ContactSet:
         return q, v_new
 
 
+class ObservedContacts:
+    """The contact state of an engine whose own contact law decides it (compliant, MuJoCo).
+
+    The engine reports which surfaces it touches after each of its steps
+    (:meth:`observe`); a change is a touch-down or a lift-off event. Nothing is imposed:
+    :attr:`idx` lists every surface (what :meth:`Plant.consistent_velocity` projects on).
+
+    Args:
+        m: Number of surfaces.
+    """
+
+    def __init__(self, m: int):
+        self.m = m
+        self.idx = list(range(m))
+        self.reset()
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Which surfaces are touched (m, bool; all before the first report)."""
+        return np.ones(self.m, dtype=bool) if self.observed is None else self.observed
+
+    def reset(self, now: np.ndarray | None = None) -> None:
+        """Clear the events; ``now``: the surfaces touched at the start (None: unknown).
+
+        With None the first report records no event.
+        """
+        self.events: list[ContactEvent] = []
+        self.observed = None if now is None else np.array(now, dtype=bool)
+
+    def observe(self, t: float, now: np.ndarray, speeds: np.ndarray | None = None) -> None:
+        """The surfaces touched at t [s]: an event for each that changed.
+
+        Args:
+            t: Time [s].
+            now: Touched surfaces (m bools).
+            speeds: Normal speed of each surface at a touch-down [m/s times ‖∇φ_i‖], or
+                None (0).
+        """
+        before = now if self.observed is None else self.observed
+        for i in np.flatnonzero(now != before):
+            speed = float(speeds[i]) if speeds is not None and now[i] else 0.0
+            self.events.append(ContactEvent(time=float(t), kind=TOUCH_DOWN if now[i]
+                                            else LIFT_OFF, constraint=int(i),
+                                            normal_speed=speed))
+        self.observed = np.array(now, dtype=bool)
+
+
 def project_minimal_norm(world: PlantWorld, q0: np.ndarray, iterations: int) -> tuple:
     """Damped Newton onto Φ(p(q)) = 0 with the minimal-norm step -A⁺Φ, A = D J.
 

@@ -1,10 +1,13 @@
-"""The true constrained robot that the controller acts on: :class:`Plant`, the front.
+"""The true robot that the controller acts on: :class:`Plant`, one front over every engine.
 
 The front validates its parameters once (:class:`~.parameters.PlantParameters`), checks
-every call's inputs, owns the active set and the contact events
-(:class:`~.contacts.ContactSet`) and projects states onto the surfaces; the dynamics and
-the integration of Eq. (1) with Eq. (3) run in an engine chosen once at construction
-(:mod:`.backends`). The model is derived in docs/plant.md.
+every call's inputs, holds the contact state and its events (the imposed set of the rigid
+contact, :class:`~.contacts.ContactSet`, or the surfaces a compliant or MuJoCo contact
+touches, :class:`~.contacts.ObservedContacts`) and projects states onto the surfaces;
+the dynamics and the integration run in an engine chosen once at construction
+(:mod:`.backends`): the rigid contact of Eq. (1) with Eq. (3) (compiled or reference), the
+compliant contact (compiled or reference) or MuJoCo. The models are derived in
+docs/plant.md, docs/sensing.md and docs/mujoco.md.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from ..exceptions import (
     InvalidInput,
     InvalidSurface,
     ProjectionFailed,
+    ScenarioError,
     SingularJacobian,
 )
 from ..model.coordinates import ConstraintCoordinates
@@ -30,7 +34,7 @@ from ..validation import integer, plain_vectors, real, shown, vector
 from . import backends
 from .backends.base import PlantBackend
 from .contact_geometry import ContactGeometry
-from .contacts import PROJECTION_TOL, ContactSet, project_minimal_norm, project_velocity
+from .contacts import PROJECTION_TOL, project_minimal_norm, project_velocity
 from .events import ContactEvent
 from .parameters import (
     DEFAULT_BAUMGARTE_DAMPING,
@@ -48,7 +52,7 @@ _set = object.__setattr__
 
 
 class Plant:
-    """The true constrained robot of Eq. (1) on its true surfaces.
+    """The true robot of Eq. (1) on its true surfaces, simulated by one engine.
 
     Everything is fixed at construction: assigning an attribute raises
     :class:`~vsc_force.exceptions.FrozenParameter` (a different world is a new Plant).
@@ -71,16 +75,29 @@ class Plant:
         jit: ``None`` (default): the compiled engine when it can run this world, else
             the reference one; ``False``: the reference engine; ``True``: the compiled
             engine (raise when it is unavailable).
-        backend: An engine by name (``vsc_force.plant.backends.names()``: ``"reference"``,
-            ``"compiled"``); raise when it cannot run this world. Give ``jit`` or
-            ``backend``, not both. :attr:`path` says which engine runs and
-            :attr:`jit_reason` why not the compiled one.
+        backend: ``"compiled"`` or ``"reference"`` (``vsc_force.plant.backends.names()``);
+            raise when it cannot run this world. Give ``jit`` or ``backend``, not both.
+            :attr:`path` says which engine runs and :attr:`jit_reason` why not the
+            compiled one. Not for MuJoCo.
+        contact: ``"rigid"`` (Eq. 3 imposed, lift-off and touch-down events) or
+            ``"compliant"`` (a spring-damper that never pulls, docs/sensing.md).
+        stiffness: k > 0 of the compliant contact [N/m].
+        damping: c ≥ 0 of the compliant contact [N s/m].
+        engine: ``"pinocchio"`` (the contact above) or ``"mujoco"`` (MuJoCo's soft contact,
+            docs/mujoco.md; ``contact`` must be ``"rigid"``).
+        mujoco: The ``[plant.mujoco]`` options (``mujoco_model.MujocoOptions``), or None.
+        timestep: MuJoCo's step h [s] when the options give none (default 0.3125 ms).
+        max_penetration: A MuJoCo penetration beyond this stops :meth:`advance` [m].
+        check_at: A configuration (nq) at which the MuJoCo model is checked against
+            Pinocchio's (``mujoco_model.check_model``); None skips.
 
     Raises:
         InvalidInput: A parameter is out of range, the disturbance has the wrong nv, or
             the requested engine is unavailable (the message says why).
         UnknownFrame: The frame does not exist (the message lists the frames).
         InvalidSurface: The surfaces are not 1 to 3 surfaces.
+        ScenarioError: A compliant contact without a positive stiffness.
+        MujocoUnavailable, MujocoModelError: MuJoCo is missing or cannot build the world.
     """
 
     def __init__(self, robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surface],
@@ -90,7 +107,10 @@ class Plant:
                  baumgarte_frequency: float = DEFAULT_BAUMGARTE_FREQUENCY,
                  sliding_regularization: float = DEFAULT_SLIDING_REGULARIZATION,
                  max_residual: float = DEFAULT_MAX_RESIDUAL, jit: bool | None = None,
-                 backend: str | None = None):
+                 backend: str | None = None, contact: str = "rigid",
+                 stiffness: float | None = None, damping: float = 0.0,
+                 engine: str = "pinocchio", mujoco=None, timestep: float | None = None,
+                 max_penetration: float = 0.005, check_at: np.ndarray | None = None):
         if not isinstance(robot, Robot):
             raise InvalidInput(f"robot must be a vsc_force Robot, got {type(robot).__name__}")
         frame_id = robot.frame_id(frame)
@@ -109,19 +129,54 @@ class Plant:
                 raise InvalidInput(f"disturbance has nv = {disturbance.nv} entries but the "
                                    f"robot has nv = {robot.nv}")
         name, reason = self._engine_name(jit, backend)
+        spec = self._engine_spec(name, contact, stiffness, damping, engine, mujoco,
+                                 timestep, max_penetration, check_at)
         world = PlantWorld(robot=robot, model=robot.model, data=robot.model.createData(),
                            frame_id=frame_id, surfaces=surfaces,
                            geometry=ContactGeometry(surfaces),
                            disturbance=None if disturbance is None or disturbance.is_zero
                            else disturbance, parameters=parameters)
-        engine, why = backends.create(name, world)
+        built, why = backends.build(world, spec)
         _set(self, "frame", frame)
         _set(self, "disturbance", disturbance)
         _set(self, "_world", world)
-        _set(self, "_engine", engine)
+        _set(self, "_spec", spec)
+        _set(self, "_engine", built)
         _set(self, "jit_reason", reason or why)
-        _set(self, "_contacts", ContactSet(world))
+        _set(self, "_contacts", built.contact_state())
         _set(self, "_shapes", ((robot.nq,), (robot.nv,)))
+        built.reset(None, self._contacts)
+
+    @staticmethod
+    def _engine_spec(name, contact, stiffness, damping, engine, mujoco, timestep,
+                     max_penetration, check_at) -> backends.EngineSpec:
+        """The checked engine choice (contact model, simulator, their own parameters)."""
+        if contact not in backends.CONTACTS:
+            raise InvalidInput(f"contact must be one of {list(backends.CONTACTS)}, got "
+                               f"{shown(contact)}")
+        if engine not in backends.ENGINES:
+            raise InvalidInput(f"engine must be one of {list(backends.ENGINES)}, got "
+                               f"{shown(engine)}")
+        if engine != "pinocchio":
+            if contact != "rigid":
+                raise InvalidInput(f"contact={contact!r}: the {engine} engine has its own "
+                                   "contact model; use contact='rigid'")
+            if name is not None:
+                raise InvalidInput(f"backend/jit: the {engine} engine has no compiled and "
+                                   "reference variants")
+            return backends.EngineSpec(engine=engine, mujoco=mujoco, timestep=timestep,
+                                       max_penetration=max_penetration, check_at=check_at)
+        if contact == "compliant":
+            if stiffness is None:
+                raise ScenarioError("plant.contact.stiffness: a compliant contact needs a "
+                                    "stiffness [N/m]")
+            stiffness = real(stiffness, "plant.contact.stiffness", positive=True,
+                             error=ScenarioError)
+            damping = real(damping, "plant.contact.damping", nonnegative=True,
+                           error=ScenarioError)
+            return backends.EngineSpec(contact=contact, backend=name, stiffness=stiffness,
+                                       damping=damping)
+        return backends.EngineSpec(backend=name)
 
     @staticmethod
     def _engine_name(jit, backend) -> tuple[str | None, str]:
@@ -140,23 +195,39 @@ class Plant:
             return None, ""
         return ("compiled", "") if jit else ("reference", "jit=False")
 
+    def __getattr__(self, name: str):
+        # The engine's own extras (MuJoCo's timestep, options, model_check_error, ...).
+        if name.startswith("_") or "_engine" not in self.__dict__:
+            raise AttributeError(name)
+        try:
+            return getattr(self.__dict__["_engine"], name)
+        except AttributeError:
+            raise AttributeError(f"'Plant' ({self.path} engine) has no attribute "
+                                 f"{name!r}") from None
+
     def __setattr__(self, name, value):
+        if name == "force_listener" and hasattr(self._engine, name):
+            setattr(self._engine, name, value)  # MuJoCo's per-step force hook
+            return
         raise FrozenParameter(f"Plant.{name} is fixed at construction; build a new "
                               f"Plant(..., {name}=...) for a different world")
 
     def __getstate__(self):
-        # An engine may hold addresses into this plant's buffers: a copy (deepcopy,
-        # pickle) builds its own engine on its own copy of the world.
+        # An engine may hold addresses into this plant's buffers (or MuJoCo's state): a
+        # copy (deepcopy, pickle) builds its own engine on its own copy of the world.
         state = self.__dict__.copy()
-        state["_engine"] = self._engine.name
+        state["_engine"] = self._engine.portable()
         return state
 
     def __setstate__(self, state):
         name = state.pop("_engine")
+        spec = state["_spec"]
+        if spec.engine == "pinocchio":
+            spec = replace(spec, backend=name, jit=None)
         try:
-            engine, _ = backends.create(name, state["_world"])
+            engine, _ = backends.build(state["_world"], spec)
         except InvalidInput as err:  # e.g. unpickled where numba is missing
-            engine, _ = backends.create(None, state["_world"])
+            engine, _ = backends.build(state["_world"], replace(spec, backend=None))
             state["jit_reason"] = str(err)
         self.__dict__.update(state, _engine=engine)
 
@@ -173,8 +244,15 @@ class Plant:
 
     @property
     def path(self) -> str:
-        """What :meth:`advance` and :meth:`dynamics` run: ``"compiled"`` or ``"numpy"``."""
+        """What runs :meth:`advance`: ``"compiled"``, ``"numpy"`` or ``"mujoco"``."""
         return self._engine.path
+
+    contact = property(lambda self: self._engine.contact,
+                       doc='The contact model: "rigid", "compliant" or "mujoco".')
+    engine = property(lambda self: self._spec.engine, doc='"pinocchio" or "mujoco".')
+    measures_penetration = property(
+        lambda self: self._engine.measures_penetration,
+        doc="Whether :meth:`penetration` is defined (the compliant and MuJoCo contacts).")
 
     robot = property(lambda self: self._world.robot, doc="The true robot.")
     frame_id = property(lambda self: self._world.frame_id, doc="Contact frame index.")
@@ -229,7 +307,7 @@ class Plant:
         if q is not None:
             q = np.asarray(q, dtype=float)
             self.robot.check_state(q)
-        self._contacts.reset(q)
+        self._engine.reset(q, self._contacts)
 
     # ------------------------------------------------------------------ checks
     def _state(self, q, v) -> tuple[np.ndarray, np.ndarray]:
@@ -283,6 +361,11 @@ class Plant:
         T = self.selection_matrix(T)
         if active is None:
             mask, resolve = self._contacts.mask, self.unilateral
+        elif self._engine.active_argument == "refuse":
+            raise InvalidInput(f"active: the {self.path} engine decides the contacts itself; "
+                               "pass active=None")
+        elif self._engine.active_argument == "ignore":
+            mask, resolve = self._contacts.mask, False
         else:
             mask = np.asarray(active, dtype=bool).reshape(-1)
             if mask.shape != (self.m,):
@@ -299,7 +382,8 @@ class Plant:
 
         The closed loop's reading at each sample (``simulate``): no input checks (q, v
         come from :meth:`advance`, τ from the controller) and the arrays may be the
-        engine's buffers, valid until the plant's next call.
+        engine's buffers, valid until the plant's next call. F, Φ and λ are contiguous
+        float64 vectors on every engine (the compiled loop reads them as they are).
 
         Raises:
             SingularJacobian: The contact Jacobian of the active constraints lost rank.
@@ -440,3 +524,17 @@ class Plant:
         if not idx:
             return v.copy()
         return project_velocity(self._world, q, v, idx)[0]
+
+    # ------------------------------------------------------------------ contact extras
+    def penetration(self, q: np.ndarray) -> np.ndarray:
+        """How deep the contact point is in each surface at q (m) [m], 0 where apart.
+
+        The compliant contact's max(0, φ_i/‖∇φ_i‖), MuJoCo's own distance; the rigid
+        contact does not penetrate (:attr:`measures_penetration` is False; this raises
+        InvalidInput).
+        """
+        return self._engine.penetration(q)
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """½ vᵀ M v + Σ ½ k d_i² [J] of the compliant contact (InvalidInput otherwise)."""
+        return self._engine.energy(q, v)

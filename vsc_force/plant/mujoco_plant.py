@@ -1,8 +1,8 @@
-"""The true world simulated by MuJoCo: a second plant engine beside the rigid one.
+"""The true world simulated by MuJoCo: the ``engine="mujoco"`` engine of the Plant front.
 
-:class:`MujocoPlant` has the public methods of :class:`~vsc_force.plant.front.Plant` that
-the simulation loop and the experiment use (``advance``, ``dynamics``, ``project``,
-``consistent_velocity``, ``reset``, ``events``, ``m``, ``nq``, ``nv``, ``path``). The torque
+:class:`MujocoEngine` is a :class:`~.backends.base.PlantBackend`: the
+:class:`~vsc_force.plant.Plant` front validates the calls, keeps the events and projects
+states onto the surfaces, as for every engine. The torque
 τ is held over each control sample while MuJoCo takes steps of ``timestep``; the joint
 disturbance enters as ``qfrc_applied = τ - f̄(t)``. With ``friction = "explicit"`` the
 MuJoCo contact is frictionless and the scenario's Coulomb law is applied at the contact
@@ -12,7 +12,8 @@ MuJoCo's own friction acts, by default on the elliptic cone with the separating 
 convex cone taken out of each sliding contact's normal reference (``cone_correction``,
 :meth:`MujocoPlant._correct`), so that the contact does not hop. The force F is the
 force of the robot on the environment in the world frame (``mj_contactForce`` rotated out
-of the contact frame). See ``docs/mujoco.md``.
+of the contact frame). See ``docs/mujoco.md``. :func:`MujocoPlant` is the older
+constructor's name for ``Plant(..., engine="mujoco")``.
 """
 
 from __future__ import annotations
@@ -26,16 +27,17 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidInput, SimulationDiverged
-from ..model.coordinates import ConstraintCoordinates
 from ..model.disturbances import Disturbance
 from ..model.forces import DEFAULT_SLIDING_REGULARIZATION
 from ..model.robot import Robot
 from ..model.surfaces import Surface, SurfaceStack
 from ..validation import real, vector
+from .backends.base import PlantBackend
 from .contact_geometry import ContactGeometry, tangential_velocity
-from .events import LIFT_OFF, TOUCH_DOWN, ContactEvent
-from .front import ContactDynamics, Plant
+from .contacts import ObservedContacts
+from .front import Plant
 from .mujoco_model import MujocoOptions, build_world, check_model, import_mujoco
+from .parameters import ContactDynamics, PlantWorld
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CONE_ITERATIONS = 8
@@ -49,22 +51,25 @@ robot on the environment at the step's start time t [s]: the hook through which 
 model (filter, noise) sees the force inside the control sample."""
 
 
-class MujocoPlant:
+DEFAULT_TIMESTEP = 0.0003125
+"""MuJoCo's step h [s] when neither the options nor the caller give one."""
+
+
+class MujocoEngine(PlantBackend):
     """The true constrained robot of Eq. (1), simulated by MuJoCo.
 
     Args:
-        robot: The true robot (masses and payload of the true world).
-        frame: Contact frame name.
-        surfaces: The true surfaces (m ≤ 3).
-        friction: Coulomb coefficient μ ≥ 0.
-        disturbance: Joint-space disturbance f̄(t), or None.
+        plant_world: The front's world (robot, frame, surfaces, friction, disturbance,
+            sliding regularization).
         options: The ``[plant.mujoco]`` options.
         timestep: MuJoCo step h [s] when ``options.timestep`` is None.
-        sliding_regularization: v_reg > 0 [m/s] of the explicit friction law (as the rigid
-            plant's).
         max_penetration: A penetration beyond this stops :meth:`advance` [m].
         check_at: A configuration (nq) at which (and near which) the MuJoCo model is
             checked against Pinocchio's (:func:`~.mujoco_model.check_model`); None skips.
+
+    Attributes:
+        world: The MuJoCo world (:func:`~.mujoco_model.build_world`).
+        force_listener: Called after every MuJoCo step (:data:`ForceListener`), or None.
 
     Raises:
         MujocoUnavailable: MuJoCo is not installed.
@@ -72,23 +77,23 @@ class MujocoPlant:
         InvalidInput: A parameter is out of range.
     """
 
-    path = "mujoco"
+    name = path = contact = "mujoco"
+    active_argument, measures_penetration = "refuse", True
 
-    def __init__(self, robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surface],
-                 friction: float = 0.0, disturbance: Disturbance | None = None, *,
-                 options: MujocoOptions | None = None, timestep: float = 0.0003125,
-                 sliding_regularization: float = DEFAULT_SLIDING_REGULARIZATION,
-                 max_penetration: float = 0.005, check_at: np.ndarray | None = None):
+    def __init__(self, plant_world: PlantWorld, options: MujocoOptions | None = None,
+                 timestep: float | None = None, max_penetration: float = 0.005,
+                 check_at: np.ndarray | None = None):
         self._mj = mujoco = import_mujoco()
-        # The rigid plant validates the common arguments and owns the geometric
-        # projections (one copy of them): project() and consistent_velocity() delegate.
-        self._rigid = Plant(robot, frame, surfaces, friction, disturbance, jit=False,
-                            sliding_regularization=sliding_regularization)
-        self.robot, self.frame, self.frame_id = robot, frame, self._rigid.frame_id
-        self.surfaces, self.friction = self._rigid.surfaces, self._rigid.friction
-        self.disturbance = disturbance
-        self._dist = None if disturbance is None or disturbance.is_zero else disturbance
-        self.sliding_regularization = self._rigid.sliding_regularization
+        self.plant_world = plant_world
+        robot, frame_id = plant_world.robot, plant_world.frame_id
+        frame = robot.model.frames[frame_id].name
+        self.robot, self.frame, self.frame_id = robot, frame, frame_id
+        self.surfaces = plant_world.surfaces
+        self.friction = plant_world.parameters.friction
+        self._dist = plant_world.disturbance
+        self.sliding_regularization = plant_world.parameters.sliding_regularization
+        self.check_at = None if check_at is None else np.array(check_at, dtype=float)
+        timestep = DEFAULT_TIMESTEP if timestep is None else timestep
         self.options = options or MujocoOptions()
         self.timestep = real(self.options.timestep or timestep, "plant.mujoco.timestep [s]",
                              positive=True)
@@ -111,46 +116,38 @@ class MujocoPlant:
         self._jdot = np.zeros((3, robot.nv))
         self._f6 = np.zeros(6)
         self.force_listener: ForceListener | None = None
-        self.reset()
+        self._cone_shift: dict = {}  # the cone correction's T of the last step (_correct)
+        self._cone_trial: dict = {}
 
-    # ------------------------------------------------------------------ state
-    @property
-    def m(self) -> int:
-        """Number of constraints."""
-        return self.surfaces.m
+    m = property(lambda self: self.surfaces.m, doc="Number of constraints.")
+    nv = property(lambda self: self.robot.nv, doc="Number of joint velocities.")
+    nq = property(lambda self: self.robot.nq, doc="Number of configuration coordinates.")
 
-    @property
-    def nv(self) -> int:
-        """Number of joint velocities."""
-        return self.robot.nv
+    def portable(self):
+        """A pickled front rebuilds its MuJoCo world (MjModel holds the module's state)."""
+        return self.name
 
-    @property
-    def nq(self) -> int:
-        """Number of configuration coordinates."""
-        return self.robot.nq
+    def contact_state(self) -> ObservedContacts:
+        """The contacts MuJoCo finds, reported after every one of its steps."""
+        return ObservedContacts(self.m)
 
-    @property
-    def active(self) -> np.ndarray:
-        """Which contacts were present after the last step (m, bool; a copy)."""
-        return self._present.copy()
-
-    def reset(self, q: np.ndarray | None = None) -> None:
+    def reset(self, q: np.ndarray | None, contacts: ObservedContacts) -> None:
         """Clear MuJoCo's data (warm start) and the event list.
 
         Args:
             q: Optional initial configuration (nq): the contacts present there start
                 present; without it every contact starts present (as the rigid plant).
+            contacts: The front's contact state.
         """
         self._mj.mj_resetData(self.world.model, self._data)
-        self._present = np.ones(self.m, dtype=bool)
-        self._cone_shift: dict = {}  # the cone correction's T of the last step (_correct)
-        self._cone_trial: dict = {}
-        self.events: list[ContactEvent] = []
+        self._cone_shift, self._cone_trial = {}, {}
+        present = np.ones(self.m, dtype=bool)
         if q is not None:
             q = vector(q, "q", self.nq)
             self._set_state(0.0, q, np.zeros(self.nv))
             self._mj.mj_fwdPosition(self.world.model, self._data)
-            self._present = self._contacts()[0]
+            present = self._contacts()[0]
+        contacts.reset(present)
 
     # ------------------------------------------------------------------ one step
     def _set_state(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
@@ -348,7 +345,7 @@ class MujocoPlant:
         self._cone_trial = {key: x for (*_, key), x in zip(rows, shift, strict=True)}
         return self._forces(ids)
 
-    def _step(self, tau: np.ndarray) -> None:
+    def _step(self, tau: np.ndarray, contacts: ObservedContacts) -> None:
         """One MuJoCo step (semi-implicit Euler) with the torque held; records events."""
         mj, m, d = self._mj, self.world.model, self._data
         t = float(d.time)
@@ -361,18 +358,12 @@ class MujocoPlant:
         mj.mj_Euler(m, d)
         if self.force_listener is not None:
             self.force_listener(t, F)
-        if np.any(present != self._present):
-            speeds = normals @ (J @ d.qvel)
-            for i in np.flatnonzero(present != self._present):
-                kind = TOUCH_DOWN if present[i] else LIFT_OFF
-                self.events.append(ContactEvent(
-                    time=t, kind=kind, constraint=int(i),
-                    normal_speed=float(speeds[i]) if present[i] else 0.0))
-            self._present = present
+        if np.any(present != contacts.observed):
+            contacts.observe(t, present, normals @ (J @ d.qvel))
 
     # ------------------------------------------------------------------ public
     def advance(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float,
-                substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+                substeps: int, contacts: ObservedContacts) -> tuple[np.ndarray, np.ndarray]:
         """Integrate over [t, t + dt] with τ held constant (zero-order hold).
 
         MuJoCo takes n = round(dt / timestep) steps of dt / n (``substeps`` is the rigid
@@ -386,16 +377,12 @@ class MujocoPlant:
             SimulationDiverged: The state became non-finite or the contact sphere went
                 deeper than ``max_penetration`` into a surface; carries the last state.
         """
-        t = real(t, "t [s]")
-        dt = real(dt, "dt [s]", positive=True)
-        q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
-        tau = vector(tau, "tau", self.nv)
         n = max(1, round(dt / self.timestep))
         self.world.model.opt.timestep = dt / n
         self._set_state(t, q, v)
         d = self._data
         for _ in range(n):
-            self._step(tau)
+            self._step(tau, contacts)
         qpos, qvel = np.array(d.qpos), np.array(d.qvel)
         if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
             raise self._diverged("the MuJoCo state became non-finite", t + dt, q, v)
@@ -409,31 +396,15 @@ class MujocoPlant:
         return q_new, qvel
 
     def dynamics(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
-                 T: np.ndarray | None = None,
-                 active: Sequence[bool] | None = None) -> ContactDynamics:
-        """MuJoCo's forward dynamics at (q, v, τ, t); does not change the plant.
+                 mask=None, resolve: bool = False) -> ContactDynamics:
+        """MuJoCo's forward dynamics at (q, v, τ, t) (checked inputs); the events are kept.
 
-        The events are left as they were.
-
-        Args:
-            t: Time [s].
-            q: Configuration (nq).
-            v: Velocity (nv).
-            tau: Joint torque (nv).
-            T: Force selection (m x 3); the reading f = T F is returned.
-            active: Not supported (MuJoCo decides the contacts): must be None.
+        ``mask`` and ``resolve`` are not used: MuJoCo decides the contacts.
 
         Returns:
-            q̈, λ (the normal force per unit ‖∇φ_i‖), F, f, Φ, Φ̇, Φ̈, the present contacts
-            and a zero residual (MuJoCo imposes no Baumgarte target).
+            q̈, λ (the normal force per unit ‖∇φ_i‖), F, Φ, Φ̇, Φ̈, the present contacts
+            and a zero residual (MuJoCo imposes no Baumgarte target); ``f`` is None.
         """
-        if active is not None:
-            raise InvalidInput("active: the MuJoCo engine decides the contacts itself; "
-                               "pass active=None")
-        t = real(t, "t [s]")
-        q, v = vector(q, "q", self.nq), vector(v, "v", self.nv)
-        tau = vector(tau, "tau", self.nv)
-        T = self._rigid.selection_matrix(T)
         self._set_state(t, q, v)
         mj, m, d = self._mj, self.world.model, self._data
         mj.mj_fwdPosition(m, d)
@@ -449,7 +420,7 @@ class MujocoPlant:
         pddot = pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).linear
         pdot = J @ v
         phi, D, w, kappa = self._geometry.evaluate(p, pdot)
-        out = ContactDynamics(a=a, lam=normal / w, F=F, f=None if T is None else T @ F,
+        out = ContactDynamics(a=a, lam=normal / w, F=F, f=None,
                               phi=np.array(phi), phi_dot=D @ pdot,
                               phi_ddot=D @ pddot + kappa, active=present,
                               residual=np.zeros(self.m))
@@ -474,15 +445,6 @@ class MujocoPlant:
         d.qpos[:], d.qvel[:] = qpos, qvel
         return depth
 
-    def project(self, q_guess: np.ndarray, coordinates: ConstraintCoordinates | None = None,
-                keep: Sequence[int] = ()) -> np.ndarray:
-        """Project a configuration onto Φ = 0: :meth:`Plant.project` of the same world."""
-        return self._rigid.project(q_guess, coordinates, keep)
-
-    def consistent_velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """V with Φ̇ = 0 for every constraint: :meth:`Plant.consistent_velocity`."""
-        return self._rigid.consistent_velocity(q, v)
-
     def _diverged(self, what: str, t: float, q, v) -> SimulationDiverged:
         return SimulationDiverged(
             f"MuJoCo simulation diverged at t = {t:.6g} s: {what}. Likely causes: a torque "
@@ -492,9 +454,35 @@ class MujocoPlant:
             "attached.", t, (t, np.array(q), np.array(v)))
 
 
+def MujocoPlant(robot: Robot, frame: str, surfaces: SurfaceStack | Sequence[Surface],
+                friction: float = 0.0, disturbance: Disturbance | None = None, *,
+                options: MujocoOptions | None = None, timestep: float = DEFAULT_TIMESTEP,
+                sliding_regularization: float = DEFAULT_SLIDING_REGULARIZATION,
+                max_penetration: float = 0.005, check_at: np.ndarray | None = None) -> Plant:
+    """``Plant(..., engine="mujoco")`` under the older constructor's name and arguments.
+
+    Args:
+        robot: The true robot (masses and payload of the true world).
+        frame: Contact frame name.
+        surfaces: The true surfaces (m ≤ 3).
+        friction: Coulomb coefficient μ ≥ 0.
+        disturbance: Joint-space disturbance f̄(t), or None.
+        options: The ``[plant.mujoco]`` options.
+        timestep: MuJoCo step h [s] when ``options.timestep`` is None.
+        sliding_regularization: v_reg > 0 [m/s] of the explicit friction law.
+        max_penetration: A penetration beyond this stops ``advance`` [m].
+        check_at: A configuration (nq) at which the MuJoCo model is checked against
+            Pinocchio's; None skips.
+    """
+    return Plant(robot, frame, surfaces, friction, disturbance, engine="mujoco",
+                 mujoco=options, timestep=timestep,
+                 sliding_regularization=sliding_regularization,
+                 max_penetration=max_penetration, check_at=check_at)
+
+
 def build_mujoco_plant(spec: Mapping, robot: Robot, frame: str, surfaces: SurfaceStack,
                        disturbance: Disturbance | None, sample_time: float, substeps: int,
-                       q0: np.ndarray) -> MujocoPlant:
+                       q0: np.ndarray) -> Plant:
     """The MuJoCo plant of a scenario's ``[plant]`` section, checked at q0.
 
     The default MuJoCo step is the rigid plant's substep, sample_time / substeps.
@@ -502,7 +490,7 @@ def build_mujoco_plant(spec: Mapping, robot: Robot, frame: str, surfaces: Surfac
     Raises:
         InvalidInput: A bad ``[plant.mujoco]`` key or a timestep that does not divide the
             sample time.
-        MujocoUnavailable, MujocoModelError: See :class:`MujocoPlant`.
+        MujocoUnavailable, MujocoModelError: See :class:`MujocoEngine`.
     """
     options = MujocoOptions.from_spec(spec.get("mujoco"))
     h = options.timestep or sample_time / substeps

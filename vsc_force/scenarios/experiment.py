@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.kinds import build_scenario_controller
 from ..control.bounds import (
     BOUND_NAMES,
     BoundsReport,
@@ -37,6 +36,7 @@ from ..control.certificates import (
     reaching_certificate,
 )
 from ..control.controller import Gains, VscController
+from ..control.kinds import build_scenario_controller
 from ..control.sampling_checks import sampling_notes
 from ..exceptions import AssumptionViolated, ScenarioError, VscForceError
 from ..model.coordinates import ConstraintCoordinates

@@ -31,32 +31,11 @@ from common import HERE, KINDS
 
 from vsc_force.campaigns.campaign import sweep
 from vsc_force.campaigns.executors import make_executor
-from vsc_force.campaigns.summary import Acceptance, clopper_pearson, passes
+from vsc_force.campaigns.folders import read_campaign, verdict
+from vsc_force.campaigns.summary import Acceptance
 from vsc_force.scenarios.schema import Scenario
 
 DEFAULT = ("ums2_paper", "panda_tilted_plane")
-
-
-def first_worlds(folder: Path, samples: int) -> list[dict]:
-    """The finished sample runs of a campaign folder with index < samples."""
-    rows = [json.loads(p.read_text()) for p in sorted((folder / "parts").glob("sample-*.json"))]
-    return sorted((r for r in rows if r["index"] < samples), key=lambda r: r["index"])
-
-
-def verdict(rows: list[dict], acceptance: Acceptance) -> dict:
-    """Pass rate, its 95 % Clopper-Pearson interval and the worst errors of some runs."""
-    n, k = len(rows), sum(passes(r, acceptance) for r in rows)
-    ok = [r for r in rows if r["status"] == "ok"]
-    ep = [r["max_position_error"] for r in ok if r.get("max_position_error") is not None]
-    ef = [r["rms_force_error_ratio"] for r in ok if r.get("rms_force_error_ratio") is not None]
-    return {"runs": n, "passed": k, "pass_rate": k / n if n else None,
-            "pass_rate_interval_95": list(clopper_pearson(k, n)),
-            "statuses": {s: sum(r["status"] == s for r in rows)
-                         for s in ("ok", "diverged", "timeout", "error")},
-            "contact_lost": sum(bool(r.get("contact_lost")) for r in rows),
-            "max_position_error_max": max(ep, default=None),
-            "rms_force_error_ratio_max": max(ef, default=None),
-            "indices": [rows[0]["index"], rows[-1]["index"]] if rows else None}
 
 
 def main(argv=None) -> int:
@@ -84,11 +63,12 @@ def main(argv=None) -> int:
                     sweep(name, args.samples, seed=0,
                           overrides=[f"controller.kind={kind}", *extra], out=folder,
                           figures=False, resume=True, executor=executor)
-                manifest = json.loads((folder / "campaign.json").read_text())
+                campaign = read_campaign(folder, args.samples)
+                manifest = campaign.manifest
                 if manifest["seed"] != 0 or manifest["scenario"] != name:
                     raise SystemExit(f"{folder}: not a seed-0 campaign of {name}")
                 table.setdefault(name, {})[kind] = {
-                    **verdict(first_worlds(folder, args.samples), acceptance),
+                    **verdict(campaign.rows, acceptance),
                     "folder": str(folder), "overrides": manifest["overrides"],
                     "acceptance": vars(acceptance)}
     finally:

@@ -1,10 +1,13 @@
 """The one signature every plant engine implements, and the errors they share.
 
-A backend evaluates the constrained dynamics of a :class:`~..parameters.PlantWorld` and
-integrates it; the :class:`~vsc_force.plant.Plant` front validates the inputs, owns the
-active set (:class:`~..contacts.ContactSet`) and turns the results into its public API.
-A new engine is one sibling module with a :class:`PlantBackend` subclass and one entry
-in ``backends/__init__.py``.
+A backend (an *engine*) evaluates the dynamics of one world and integrates it; the
+:class:`~vsc_force.plant.Plant` front validates the inputs, holds the contact state the
+engine makes (:meth:`PlantBackend.contact_state`: the imposed set of the rigid contact,
+:class:`~..contacts.ContactSet`, or what a compliant or MuJoCo contact touches,
+:class:`~..contacts.ObservedContacts`) and turns the results into its public API. A new
+engine is one module with a :class:`PlantBackend` subclass and one entry in
+``backends/__init__.py`` (docs/architecture.md); ``tests/plant/test_engine_contract.py``
+then runs it through the contract every engine meets.
 """
 
 from __future__ import annotations
@@ -15,8 +18,8 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from ...exceptions import InvalidSurface, SimulationDiverged, SingularJacobian
-from ..contacts import ContactSet
+from ...exceptions import InvalidInput, InvalidSurface, SimulationDiverged, SingularJacobian
+from ..contacts import ContactSet, ObservedContacts
 from ..parameters import ContactDynamics, PlantWorld, SampleForces
 
 WORLD = pin.Convention.WORLD
@@ -40,10 +43,42 @@ class PlantBackend(ABC):
     """Registry name (``"reference"``, ``"compiled"``, ...)."""
 
     path: ClassVar[str]
-    """What ``Plant.path`` reports for it (``"numpy"`` or ``"compiled"``)."""
+    """What ``Plant.path`` reports for it (``"numpy"``, ``"compiled"`` or ``"mujoco"``)."""
+
+    contact: ClassVar[str] = "rigid"
+    """The contact model: ``"rigid"`` (the front's active set is imposed) or the engine's
+    own (``"compliant"``, ``"mujoco"``: the engine reports what it touches)."""
+
+    active_argument: ClassVar[str] = "impose"
+    """What ``Plant.dynamics(active=...)`` does: ``"impose"``, ``"ignore"`` or ``"refuse"``."""
+
+    measures_penetration: ClassVar[bool] = False
+    """Whether :meth:`penetration` is defined (a contact that penetrates)."""
 
     def __init__(self, world: PlantWorld):
         self.world = world
+
+    def contact_state(self) -> ContactSet | ObservedContacts:
+        """A new contact state for the front (the imposed set, or the observed one)."""
+        return ContactSet(self.world)
+
+    def reset(self, q: np.ndarray | None, contacts) -> None:
+        """Reset the engine and ``contacts`` (with q: the contacts at q) for a new run."""
+        contacts.reset(q)
+
+    def penetration(self, q: np.ndarray) -> np.ndarray:
+        """Depth in each surface at q (m) [m], 0 where apart (see measures_penetration)."""
+        raise InvalidInput(f"the {self.contact} contact does not penetrate; penetration is "
+                           "defined for the compliant and MuJoCo contacts")
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """The mechanical energy at (q, v) [J], where the contact model defines one."""
+        raise InvalidInput(f"energy is defined for the compliant contact, not the "
+                           f"{self.contact} one")
+
+    def portable(self):
+        """What a pickled front keeps of its engine: by default its name (rebuilt)."""
+        return self.name
 
     @classmethod
     def unavailable(cls, world: PlantWorld | None) -> str:

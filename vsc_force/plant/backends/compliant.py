@@ -1,10 +1,12 @@
-"""The engines of the compliant contact plant: numpy (the reference) and compiled.
+"""The engines of the compliant contact (``contact="compliant"``): reference and compiled.
 
-Both evaluate the spring-damper law of :mod:`vsc_force.plant.compliant` and integrate
-M q̈ = τ - f̄ - h - Jᵀ F by RK4 on the Lie group with τ held; the front
-(:class:`~vsc_force.plant.compliant.CompliantPlant`) validates, keeps the events and
-picks one with :func:`compliant_engine`. The compiled one runs per RK4 stage
-``pin.aba``, ``pin.computeMinverse`` and :func:`vsc_force.kernels.compliant_stage.stage`.
+Each surface is a spring-damper that never pulls: with the penetration d_i = φ_i/‖∇φ_i‖
+(φ_i > 0 inside the material) and its rate ḋ_i = D_i ṗ/‖∇φ_i‖, N_i = max(0, k d_i + c ḋ_i)
+for d_i > 0, else 0; F = Dᵀ λ + μ t̂ Σ N_i with λ_i = N_i/‖∇φ_i‖, and M q̈ = τ - f̄ - C v
+- g - Jᵀ F (Eq. 1) by RK4 on the Lie group, τ held. The :class:`~vsc_force.plant.Plant`
+front validates and keeps the events (:class:`~..contacts.ObservedContacts`);
+:func:`compliant_engine` picks one. The compiled one runs per RK4 stage ``pin.aba``,
+``pin.computeMinverse`` and :func:`vsc_force.kernels.compliant_stage.stage`.
 """
 
 from __future__ import annotations
@@ -23,11 +25,12 @@ from ...model.disturbances import Disturbance
 from ...model.robot import LWA
 from ...model.surfaces import SurfaceStack
 from ..contact_geometry import ContactGeometry, tangential_velocity
+from ..contacts import ObservedContacts
 from ..parameters import ContactDynamics, SampleForces
-from .base import FAILURES, WORLD, failed
+from .base import FAILURES, WORLD, PlantBackend, failed
 
 Record = Callable[[float, np.ndarray], None]
-"""The front's callback: (time [s], which surfaces are penetrated (m bools))."""
+"""The contact state's report: (time [s], which surfaces are penetrated (m bools))."""
 
 
 @dataclass(frozen=True)
@@ -85,45 +88,90 @@ def _not_finite(t, q, v) -> SimulationDiverged:
                               (t, np.array(q), np.array(v)))
 
 
-class CompliantReference:
+def spring_contact(w_: CompliantWorld, data, geometry: ContactGeometry, q: np.ndarray,
+                   v: np.ndarray) -> ContactState:
+    """The spring-damper contact at (q, v) (docs/sensing.md), with Pinocchio's ``data``."""
+    model = w_.model
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    J = pin.computeFrameJacobian(model, data, q, w_.frame_id, LWA)[:3]
+    p = data.oMf[w_.frame_id].translation.copy()
+    pdot = J @ v
+    phi, D, w, kappa = geometry.evaluate(p, pdot)
+    d = phi / w
+    ddot = (D @ pdot) / w
+    N = np.where(d > 0.0, np.maximum(0.0, w_.stiffness * d + w_.damping * ddot), 0.0)
+    lam = N / w
+    F = D.T @ lam
+    pressed = N > 0.0
+    if w_.friction and np.any(pressed):
+        vt = tangential_velocity(D[pressed], pdot)
+        that = vt / max(math.sqrt(float(vt @ vt)), w_.sliding_regularization)
+        F = F + w_.friction * that * float(np.sum(N))
+    return ContactState(d, lam, F, J, pdot, D, kappa, phi)
+
+
+class CompliantEngine(PlantBackend):
+    """What both compliant engines share: the observed contacts, penetration and energy."""
+
+    contact, active_argument, measures_penetration = "compliant", "ignore", True
+
+    def __init__(self, world: CompliantWorld):
+        super().__init__(world)
+        self._probe = (world.model.createData(), ContactGeometry(world.surfaces))
+
+    stiffness = property(lambda self: self.world.stiffness, doc="k [N/m].")
+    damping = property(lambda self: self.world.damping, doc="c [N s/m].")
+
+    def contact_state(self) -> ObservedContacts:
+        """The surfaces touched, reported after every substep."""
+        return ObservedContacts(self.world.surfaces.m)
+
+    def _depth(self, q: np.ndarray) -> np.ndarray:
+        return spring_contact(self.world, *self._probe, q, np.zeros(self.world.model.nv)).d
+
+    def reset(self, q: np.ndarray | None, contacts: ObservedContacts) -> None:
+        """Clear the events; with q the surfaces penetrated at q start touched."""
+        contacts.reset(None if q is None else self._depth(q) > 0.0)
+
+    def penetration(self, q: np.ndarray) -> np.ndarray:
+        """max(0, d_i) (m) [m] at q."""
+        return np.maximum(0.0, self._depth(np.asarray(q, float)))
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """½ vᵀ M v + Σ ½ k d_i² (d_i > 0) [J]: conserved without gravity, damping, friction."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        M = pin.crba(self.world.model, self._probe[0], q)
+        M = np.triu(M) + np.triu(M, 1).T
+        d = np.maximum(0.0, self._depth(q))
+        return float(0.5 * v @ M @ v + 0.5 * self.world.stiffness * d @ d)
+
+
+class CompliantReference(CompliantEngine):
     """The numpy engine: ``pin.aba`` at τ - f̄ - Jᵀ F (the reference of the compiled one)."""
 
     name, path = "reference", "numpy"
 
     def __init__(self, world: CompliantWorld):
-        self.world = world
+        super().__init__(world)
         self._data = world.model.createData()
         self._geometry = ContactGeometry(world.surfaces)
 
-    def contact(self, q: np.ndarray, v: np.ndarray) -> ContactState:
+    def spring(self, q: np.ndarray, v: np.ndarray) -> ContactState:
         """The spring-damper contact at (q, v) (docs/sensing.md)."""
-        w_, model, data = self.world, self.world.model, self._data
-        pin.forwardKinematics(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        J = pin.computeFrameJacobian(model, data, q, w_.frame_id, LWA)[:3]
-        p = data.oMf[w_.frame_id].translation.copy()
-        pdot = J @ v
-        phi, D, w, kappa = self._geometry.evaluate(p, pdot)
-        d = phi / w
-        ddot = (D @ pdot) / w
-        N = np.where(d > 0.0, np.maximum(0.0, w_.stiffness * d + w_.damping * ddot), 0.0)
-        lam = N / w
-        F = D.T @ lam
-        pressed = N > 0.0
-        if w_.friction and np.any(pressed):
-            vt = tangential_velocity(D[pressed], pdot)
-            that = vt / max(math.sqrt(float(vt @ vt)), w_.sliding_regularization)
-            F = F + w_.friction * that * float(np.sum(N))
-        return ContactState(d, lam, F, J, pdot, D, kappa, phi)
+        return spring_contact(self.world, self._data, self._geometry, q, v)
 
     def _accel(self, t, q, v, tau):
-        c = self.contact(q, v)
+        c = self.spring(q, v)
         a = pin.aba(self.world.model, self._data, q, v,
                     self.world.tau_eff(t, tau) - c.J.T @ c.F)
         return a, c
 
-    def dynamics(self, t: float, q, v, tau) -> ContactDynamics:
-        """Forward dynamics at (q, v, τ, t) (checked inputs); ``f`` is None."""
+    def dynamics(self, t: float, q, v, tau, mask=None, resolve=False) -> ContactDynamics:
+        """Forward dynamics at (q, v, τ, t) (checked inputs); ``f`` is None.
+
+        ``mask`` and ``resolve`` are not used: the penetration decides the contacts.
+        """
         a, c = self._accel(t, q, v, tau)
         model, data = self.world.model, self._data
         pin.forwardKinematics(model, data, q, v, a)
@@ -134,15 +182,9 @@ class CompliantReference:
                                phi_dot=c.D @ c.pdot, phi_ddot=c.D @ acc + c.kappa,
                                active=c.lam > 0.0, residual=np.zeros(len(c.phi)))
 
-    def sample(self, t: float, q, v, tau) -> ContactDynamics:
-        """:meth:`dynamics` (the loop's reading; the numpy engine has no cheaper form)."""
-        return self.dynamics(t, q, v, tau)
-
-    def advance(self, t, q, v, tau, dt, substeps, active, record: Record):
-        """RK4 over [t, t + dt] in ``substeps`` steps; ``record`` after each substep.
-
-        ``active`` (the front's last penetrated set) is not needed here.
-        """
+    def advance(self, t, q, v, tau, dt, substeps, contacts: ObservedContacts):
+        """RK4 over [t, t + dt] in ``substeps`` steps; the contacts after each substep."""
+        record: Record = contacts.observe
         h = dt / substeps
         model, integrate = self.world.model, pin.integrate
         zero = np.zeros(model.nv)
@@ -161,13 +203,13 @@ class CompliantReference:
                 if not (np.all(np.isfinite(q_new)) and np.all(np.isfinite(v_new))):
                     raise diverged(tj, q, v, self.world, h)
                 q, v = q_new, v_new
-                record(tj + h, self.contact(q, zero).d > 0.0)
+                record(tj + h, self.spring(q, zero).d > 0.0)
             except FAILURES as err:
                 raise failed(err, tj, q, v, dt, substeps) from err
         return q, v
 
 
-class CompliantCompiled:
+class CompliantCompiled(CompliantEngine):
     """The numba engine: the reference engine's results to round-off."""
 
     name, path = "compiled", "compiled"
@@ -177,7 +219,8 @@ class CompliantCompiled:
         from ...kernels import plant_stage
 
         cs.ensure_compiled()
-        self.world, self._cs, self._ps = world, cs, plant_stage
+        super().__init__(world)
+        self._cs, self._ps = cs, plant_stage
         self._data = world.model.createData()
         self.kernel = plant_stage.PlantKernel(world.model, self._data, world.frame_id,
                                               list(world.surfaces), world.disturbance,
@@ -205,7 +248,7 @@ class CompliantCompiled:
         if code:
             self._raise(code, t, q, v)
 
-    def dynamics(self, t: float, q, v, tau) -> ContactDynamics:
+    def dynamics(self, t: float, q, v, tau, mask=None, resolve=False) -> ContactDynamics:
         """Forward dynamics at (q, v, τ, t) (checked inputs); ``f`` is None."""
         K = self.kernel
         self._evaluate(t, q, v, tau)
@@ -216,7 +259,7 @@ class CompliantCompiled:
                                phi_ddot=o["phi_ddot"].copy(), active=lam > 0.0,
                                residual=np.zeros(len(lam)))
 
-    def sample(self, t: float, q, v, tau) -> SampleForces:
+    def sample(self, t: float, q, v, tau, mask=None, resolve=False) -> SampleForces:
         """F, Φ, λ and the pushing set at a state the plant returned: the kernel's buffers.
 
         What :meth:`dynamics` gives of them, without its copies (valid until the next call).
@@ -226,8 +269,8 @@ class CompliantCompiled:
         lam = K.outputs["lam"]
         return SampleForces(K.outputs["F"], K.phi, lam, lam > 0.0)
 
-    def advance(self, t, q, v, tau, dt, substeps, active, record: Record):
-        """RK4 over [t, t + dt]; ``record`` when the penetrated set changed and at the end.
+    def advance(self, t, q, v, tau, dt, substeps, contacts: ObservedContacts):
+        """RK4 over [t, t + dt]; the contacts when the penetrated set changed and at the end.
 
         Args:
             t: Start time [s].
@@ -236,9 +279,9 @@ class CompliantCompiled:
             tau: Torque held (nv), checked.
             dt: Period [s].
             substeps: RK4 steps.
-            active: The front's last penetrated set (m bools), or None (unknown).
-            record: The front's event callback.
+            contacts: The front's contact state (its last penetrated set, or None).
         """
+        active, record = contacts.observed, contacts.observe
         w, K, cs = self.world, self.kernel, self._cs
         h = dt / substeps
         self.cw[cs.C_IN:] = -1.0 if active is None else np.asarray(active, dtype=float)
