@@ -97,17 +97,6 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-def _without_packages(graph: dict[str, set[str]]) -> dict[str, set[str]]:
-    """The graph without the edges into a package's __init__ from inside the package.
-
-    A module importing its own package's re-exports would be a cycle; a package's
-    __init__ importing its modules is how a package is made, and counted.
-    """
-    packages = {name for name, path in _modules().items() if path.name == "__init__.py"}
-    return {v: {w for w in ws if not (w in packages and v.startswith(w + "."))}
-            for v, ws in graph.items()}
-
-
 def test_the_cycle_finder_finds_a_cycle():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
     assert cycles(graph) == [["a", "b", "c"]]
@@ -125,6 +114,16 @@ def test_the_graph_sees_deferred_and_relative_imports():
 def test_no_import_cycle():
     graph = import_graph()
     assert cycles(graph) == [], "import cycles (each a group of modules importing each other)"
+
+
+def test_the_old_cycles_would_be_found():
+    """The two cycles this test was written against, as edges: each closes a cycle."""
+    graph = import_graph()
+    for a, b in (("vsc_force.control.baselines", "vsc_force.control.osc_force"),
+                 ("vsc_force.control.damping", "vsc_force.control.sampling_checks")):
+        assert b not in graph[a] or a not in graph[b]
+        both = {**graph, a: graph[a] | {b}, b: graph[b] | {a}}
+        assert any({a, b} <= set(c) for c in cycles(both))
 
 
 def test_no_module_over_600_lines():

@@ -16,6 +16,7 @@ import argparse
 import hashlib
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -24,10 +25,13 @@ MUJOCO_RUNS = ("ums2_paper", "kinova_plane", "ums2_approach")
 
 
 def _digest(value) -> str:
+    import vsc_force
+
     if isinstance(value, np.ndarray):
         data = np.ascontiguousarray(value).tobytes() + str((value.dtype, value.shape)).encode()
-    else:
-        data = json.dumps(value, sort_keys=True, default=str).encode()
+    else:  # the tree's own path (a URDF of robots/) is not part of a result
+        tree = str(Path(vsc_force.__file__).resolve().parents[1])
+        data = json.dumps(value, sort_keys=True, default=str).replace(tree, "<tree>").encode()
     return hashlib.sha256(data).hexdigest()[:16]
 
 

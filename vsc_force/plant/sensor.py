@@ -205,7 +205,7 @@ def advance_sampling(plant, sensor: ForceSensor | None, t: float, q: np.ndarray,
     if hasattr(plant, "force_listener"):  # MuJoCo: the force of each of its own steps
         return _advance_listening(plant, sensor, t, q, v, tau, dt, substeps)
     h = dt / substeps
-    forces = getattr(plant, "sample", None) or plant.dynamics  # unchecked where it can
+    forces = plant.sample  # unchecked: q, v from advance, τ from the controller
     sensor.start_interval(forces(t, q, v, tau).F)
     for j in range(substeps):
         q, v = plant.advance(t + j * h, q, v, tau, h, 1)

@@ -128,7 +128,8 @@ def simulate(experiment: Experiment, duration: float | None = None,
     plant.reset(None if run is None else experiment.approach.q_start)
     realism.reset()  # resets the controller too
     q, v = (experiment.q0.copy(), experiment.v0.copy()) if run is None else run.start()
-    read = reading_stage(experiment, realism, robot.model, experiment.coordinates.frame_id)
+    f0 = experiment.f0 if run is None else np.zeros(experiment.m)  # free space: no force
+    read = reading_stage(experiment, realism, robot.model, experiment.coordinates.frame_id, f0)
     record = Recorder(experiment, n, run, robot.frame_position(q, experiment.coordinates.frame_id),
                       (_TRAVEL2, _SPEED2, _FORCE2),
                       lambda *a: _sanity(experiment, *a), progress, duration)

@@ -39,20 +39,21 @@ class NumpyReading:
         realism: Its sensor and conditioning stages.
         model: The true robot's model (the loop's kinematics).
         frame_id: The contact frame.
+        f0: The reading at the first sample (m) [N].
 
     Attributes:
         p: The contact point of the last call (3) [m].
         DT: D̂ and T of the last call, row-major, concatenated (6 m).
     """
 
-    def __init__(self, experiment, realism, model, frame_id: int):
+    def __init__(self, experiment, realism, model, frame_id: int, f0: np.ndarray):
         m, selection = experiment.m, experiment.force_selection
         self.model, self.data, self.frame_id = model, model.createData(), frame_id
         self.jacobian = experiment.controller.coordinates.surfaces.jacobian
         self.selection_matrix = selection.matrix
         self.T_fixed = (selection.matrix(np.zeros((m, 3))) if selection.kind == "direction"
                         else None)  # fixed world directions: T does not depend on the state
-        self.read_sensor, self.f0, self.m = realism.read, experiment.f0, m
+        self.read_sensor, self.f0, self.m = realism.read, f0, m
         self.DT = np.empty(6 * m)
         self.p = np.zeros(3)
 
@@ -75,13 +76,13 @@ class CompiledReading:
     float64 vectors (the contract of ``Plant.sample``), so no conversion is needed.
     """
 
-    def __init__(self, reader: loop_kernels.Reading, joint, experiment, realism, model, data):
+    def __init__(self, reader: loop_kernels.Reading, joint, experiment, realism, model, data,
+                 f0: np.ndarray):
         self.reader, self.work, self.model, self.data = reader, reader.work, model, data
         self.R, self.t, self.zero = joint.rotation, joint.translation, np.zeros(3)
         self.p, self.T, self.DT = reader.p, reader.T, reader.DT
         self.jacobian = experiment.controller.coordinates.surfaces.jacobian
-        self.ideal, self.read_sensor, self.f0 = realism.sensor is None, realism.read, \
-            experiment.f0
+        self.ideal, self.read_sensor, self.f0 = realism.sensor is None, realism.read, f0
 
     def __call__(self, q: np.ndarray, F: np.ndarray | None) -> np.ndarray:
         """The reading f (m) [N] at q from the world force F (None: the first sample's f0)."""
@@ -93,8 +94,11 @@ class CompiledReading:
         return self.reader.f.copy() if self.ideal else self.read_sensor(F, self.T, self.f0)
 
 
-def reading_stage(experiment, realism, model, frame_id: int):
+def reading_stage(experiment, realism, model, frame_id: int, f0: np.ndarray):
     """The compiled reading when it can run this experiment, else :class:`NumpyReading`.
+
+    ``f0`` is the reading at the first sample (m) [N]: the scenario's ``initial.force``,
+    or zero for a run that starts in free space.
 
     The compiled one needs the loop kernels, a compiled form of every estimated surface
     and the contact joint's placement as eigenpy views (contiguous).
@@ -112,8 +116,8 @@ def reading_stage(experiment, realism, model, frame_id: int):
             except ValueError:  # a surface without a compiled form
                 reader = None
             if reader is not None:
-                return CompiledReading(reader, joint, experiment, realism, model, data)
-    return NumpyReading(experiment, realism, model, frame_id)
+                return CompiledReading(reader, joint, experiment, realism, model, data, f0)
+    return NumpyReading(experiment, realism, model, frame_id, f0)
 
 
 def control_stage(experiment, realism) -> tuple[Control, ApproachRun | None]:
