@@ -4,7 +4,7 @@
 
 The UMS-2 pushes its true wall (x - 0.3 y = 0, μ = 0.2) with τ = g + Jᵀ(30 N n̂) plus
 15 N up the vertical joint, so the tool slides up the wall while pressing 30 N. Every
-MuJoCo step's force (``MujocoPlant.force_listener``) is split into its normal part
+MuJoCo step's force (``Plant.force_listener``) is split into its normal part
 f_n = F·n̂; the table gives the fraction of steps with f_n < 1 N ("hops"), the mean,
 max and standard deviation of f_n, and the mean friction ratio |F_t| / f_n, for each
 friction mode and cone, beside the rigid plant at the same samples. ``--timesteps``
@@ -27,7 +27,7 @@ from vsc_force.model.robot import Robot
 from vsc_force.model.surfaces import Plane
 from vsc_force.plant.front import Plant
 from vsc_force.plant.mujoco_model import MujocoOptions
-from vsc_force.plant.mujoco_plant import MujocoPlant
+from vsc_force.plant import MujocoPlant
 
 WALL = Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])
 TS = 0.00125
@@ -114,7 +114,7 @@ solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2"/></contact></mujoco>"""
 def corrected_step(mujoco, m, d, iterations: int = 20) -> None:
     """``mj_step`` (Euler) with the elliptic cone's separating term out of the normal rows.
 
-    An independent, plain fixed-point version of ``MujocoPlant._correct``: each contact's
+    An independent, plain fixed-point version of ``MujocoEngine._correct``: each contact's
     normal reference is lowered by T = ‖μ ⊙ (J_t q̈ − a_ref,t)‖ of the last solve.
     """
     mujoco.mj_step1(m, d)

@@ -2,7 +2,7 @@
 
 An arm sweeping its tool along a wall tangent to the tool's circle: the circle curves away
 from the wall (centripetal ω²ρ toward the axis), the term MuJoCo's soft contact leaves out
-of its reference acceleration; ``MujocoPlant._restore_bias`` puts it back.
+of its reference acceleration; ``MujocoEngine._restore_bias`` puts it back.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def _sweep(restore: bool, samples: int = 16):
            + robot.terms(q, v, FRAME).J.T @ (5.0 * n))
     mj = MujocoPlant(robot, FRAME, [wall], 0.0, check_at=q)
     if not restore:
-        mj._restore_bias = lambda *args: None  # MuJoCo's own reference: J q̈ only
+        mj.backend._restore_bias = lambda *args: None  # MuJoCo's own reference: J q̈ only
     rigid = Plant(robot, FRAME, [wall], 0.0, jit=False)
     out = []
     q1 = q2 = q
