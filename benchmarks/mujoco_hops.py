@@ -25,9 +25,9 @@ import numpy as np
 
 from vsc_force.model.robot import Robot
 from vsc_force.model.surfaces import Plane
+from vsc_force.plant import MujocoPlant
 from vsc_force.plant.front import Plant
 from vsc_force.plant.mujoco_model import MujocoOptions
-from vsc_force.plant import MujocoPlant
 
 WALL = Plane([0.0, 0.0, 0.0], [1.0, -0.3, 0.0])
 TS = 0.00125

@@ -20,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..exceptions import SimulationDiverged, VscForceError
+from ..plant.actuators import saturation_fraction
 from .builders import robot_model_path
 from .experiment import Experiment
 from .realism import build_realism
@@ -172,6 +173,7 @@ def _result(experiment: Experiment, rec: dict, realism, run, wall: float,
     scenario = copy.deepcopy(sc.data)  # as run: a URDF path resolved (builders.robot_model_path)
     scenario["robot"]["model"] = robot_model_path(scenario["robot"]["model"], sc.base_dir)
     info.update(realism.summary())
+    info["torque_saturation"] = saturation_fraction(rec["tau"], realism.torque_limits)
     info["run_warnings"] = realism.warnings()
     if run is not None:
         info.update(run.summary(rec, [_event_dict(e) for e in plant.events]))
