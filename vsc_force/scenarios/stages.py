@@ -146,6 +146,8 @@ class Recorder:
         n: Samples to record (the run may end earlier: :meth:`__call__`).
         run: The approach's phase machine, or None.
         p0: The contact point at the start (3) [m].
+        limits: The squared limits of the cheap sanity test: travel [m²], speed, force
+            [N²].
         sanity: Called as sanity(t, q, v, p - p0, F, Φ) when the cheap test fails; raises.
         progress: Called as progress(t, duration) about every 2 % of the run, or None.
         duration: The run's duration [s] (for ``progress``).
