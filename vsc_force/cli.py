@@ -237,7 +237,7 @@ def _cmd_run(args) -> int:
         files = run_figures(result, out)
         print(f"wrote {len(files)} figures to {out}/ ({', '.join(f.name for f in files)})")
     status = result.info.get("approach_status")
-    if status not in (None, "touched"):  # [approach] (issue 15)
+    if status not in (None, "touched"):  # [approach]
         print(f"vsc-force: approach failed: {status}", file=sys.stderr)
         return APPROACH_FAILED
     return 0

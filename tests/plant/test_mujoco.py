@@ -1,4 +1,4 @@
-"""The MuJoCo plant engine against Pinocchio, statics and the rigid plant (issue 12)."""
+"""The MuJoCo plant engine against Pinocchio, statics and the rigid plant."""
 
 from __future__ import annotations
 
@@ -173,7 +173,7 @@ def test_constructor_and_option_errors(ums2):
     with pytest.raises(MujocoModelError, match="no hollow sphere"):
         MujocoPlant(ums2, "tool", [bowl])
     plant = MujocoPlant(ums2, "tool", SurfaceStack([WALL]))
-    with pytest.raises(VscForceError, match="tau must have length 2"):
+    with pytest.raises(VscForceError, match=r"tau \(nv = 2\) must have length 2"):
         plant.advance(0.0, np.zeros(2), np.zeros(2), np.zeros(3), 0.00125)
 
 
@@ -194,7 +194,7 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
 def test_scenario_keys_and_dispatch():
     ex = build_experiment(Scenario.load("ums2_paper", ["plant.engine=mujoco",
                                                        "plant.mujoco.friction=contact"]))
-    assert isinstance(ex.plant, MujocoPlant) and ex.plant.path == "mujoco"
+    assert isinstance(ex.plant, Plant) and ex.plant.path == ex.plant.engine == "mujoco"
     assert not ex.plant.explicit and ex.plant.timestep == pytest.approx(0.0003125)
     assert ex.plant.model_check_error < 1e-9
     with pytest.raises(ScenarioError, match=r"plant.engine must be one of \['rigid', 'mujoco'\]"):
@@ -214,7 +214,7 @@ def test_cli_errors_are_one_line(capsys):
 
 
 def _agree(rigid, mj):
-    """Issue 12's acceptance: max |e_p| within 10 %, rms e_f within 25 % or 0.05 N."""
+    """The engines agree: max |e_p| within 10 %, rms e_f within 25 % or 0.05 N."""
     a, b = rigid.summary(), mj.summary()
     assert abs(b["max_abs_position_error"] - a["max_abs_position_error"]) <= \
         0.10 * a["max_abs_position_error"]

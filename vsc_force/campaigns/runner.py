@@ -158,7 +158,7 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
         "max_position_error_whole_run": _num(summary.get("max_abs_position_error")),
         "mean_desired_force": mean_fd,
     }
-    if "approach_status" in summary:  # [approach] (issue 15): judged from settling on
+    if "approach_status" in summary:  # [approach]: judged from settling on
         out.update(campaign_metrics(summary))
     return out
 

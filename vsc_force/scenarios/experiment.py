@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.baselines import build_scenario_controller
 from ..control.bounds import (
     BOUND_NAMES,
     BoundsReport,
@@ -38,6 +37,7 @@ from ..control.certificates import (
     reaching_certificate,
 )
 from ..control.controller import Gains, VscController
+from ..control.kinds import build_scenario_controller
 from ..control.sampling_checks import sampling_notes
 from ..exceptions import AssumptionViolated, ScenarioError, VscForceError
 from ..model.coordinates import ConstraintCoordinates
@@ -110,7 +110,7 @@ class CheckReport:
     coordinates: list[str] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
     start: dict = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)  # sampling and sensor (issue 11)
+    notes: list[str] = field(default_factory=list)  # sampling and sensor
 
     def as_dict(self) -> dict:
         """JSON document with the keys of ``vsc-force check --json``."""
@@ -186,7 +186,7 @@ class Experiment:
     worlds: list[WorldSample]
     bounds_configured: RobustBounds | None
     urdf: dict | None = None
-    realism: Realism | None = None  # sensor, conditioning, actuators (issue 11)
+    realism: Realism | None = None  # sensor, conditioning, actuators
     approach: ApproachPlan | None = None  # [approach]
     law: VscController | None = None
     bounds_time: float = 0.0  # [s] spent on the bounds (bounds_report)
