@@ -1,6 +1,6 @@
 """The acceptance numbers of a freeform run from its result.npz (docs/surfaces.md).
 
-    python tools/freeform_metrics.py results/panda_freeform/result.npz
+python tools/freeform_metrics.py results/panda_freeform/result.npz
 """
 
 import sys

@@ -16,6 +16,7 @@ a, b = 2 * np.pi / L, np.pi / L
 
 
 def wave(u, v):
+    """The test surface's height, gradient and Hessian at (u, v)."""
     s, c, sv, cv = np.sin(a * u), np.cos(a * u), np.sin(b * v), np.cos(b * v)
     return (A * s * cv, A * np.array([a * c * cv, -b * s * sv]),
             A * np.array([[-a * a * s * cv, -a * b * c * sv], [-a * b * c * sv, -b * b * s * cv]]))

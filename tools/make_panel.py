@@ -22,6 +22,7 @@ if __name__ == "__main__":
     n, d = 121, 0.0025
     u = np.arange(n) * d
     h = panel_height(u[:, None], u[None, :])
-    out = Path(__file__).resolve().parents[1] / "vsc_force" / "scenarios" / "panda_freeform_panel.npy"
+    out = (Path(__file__).resolve().parents[1] / "vsc_force" / "scenarios"
+           / "panda_freeform_panel.npy")
     np.save(out, h)
     print(out, h.shape, f"relief {1e3 * (h.max() - h.min()):.1f} mm")
