@@ -6,9 +6,10 @@ Usage (from the repository root)::
         [--engines rigid mujoco] [--scenarios NAME ...] [--table-only]
 
 Each built-in in-contact scenario runs, on its own uncertain world and for its full
-duration, every kind that has a ``[controller.tuned.KIND]`` table (written by
-``tune_builtins.py``, i.e. ``vsc-force tune``) with ``controller.gains = "tuned"`` and with
-the scenario's own gains, on the rigid plant and on MuJoCo (explicit friction). Writes
+duration, every kind with the scenario's own gains and every kind that has a
+``[controller.tuned.KIND]`` table (written by ``tune_builtins.py``, i.e. ``vsc-force
+tune``) with ``controller.gains = "tuned"``, on the rigid plant and on MuJoCo (explicit
+friction). Writes
 ``comparison.json`` beside this file, prints the Markdown tables of docs/comparison.md
 and the check of the tuned VSC against its own gains (3 times tighter max |e_p|, no worse
 rms(f_true − f_d), torque saturation ≤ 5 %, contact kept).
@@ -124,8 +125,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     table = json.loads(OUT.read_text()) if OUT.is_file() else {}
     jobs = [(n, k, g, e) for e in args.engines for n in args.scenarios
-            for k in tuned_kinds(n) for g in ("tuned", "own")
-            if f"{k} {g}" not in table.get(e, {}).get(n, {})]
+            for k in TUNABLE_KINDS for g in ("tuned", "own")
+            if (g == "own" or k in tuned_kinds(n))
+            and f"{k} {g}" not in table.get(e, {}).get(n, {})]
     if not args.table_only and jobs:
         with Pool(args.jobs) as pool:
             for (n, k, g, e), s in pool.imap_unordered(evaluate, jobs):
