@@ -256,9 +256,10 @@ def test_unknown_surface_kind_lists_the_kinds():
 
 
 def test_non_string_surface_kind_is_refused():
-    kinds = r"'cylinder', 'ellipsoid', 'plane', 'sphere'"
-    with pytest.raises(InvalidSurface, match=r"\['plane'\].*" + kinds):
+    with pytest.raises(InvalidSurface, match=r"\['plane'\]") as err:
         surface_from_spec({"kind": ["plane"]})
+    for kind in ("cylinder", "ellipsoid", "heightfield", "implicit", "plane", "sphere"):
+        assert f"'{kind}'" in str(err.value), kind
     with pytest.raises(InvalidSurface, match=r"table"):
         surface_from_spec("plane")
 

@@ -54,7 +54,9 @@ def test_csv_table(tmp_path):
 
 def test_spec_errors():
     with pytest.raises(InvalidInput, match="valid kinds"):
-        trajectory_from_spec({"kind": "spiral"}, 1)
+        trajectory_from_spec({"kind": "spirale"}, 1)
+    with pytest.raises(InvalidInput, match="missing key 'radius'"):
+        trajectory_from_spec({"kind": "spiral"}, 2)
     with pytest.raises(InvalidInput, match="unknown key 'omgea'"):
         trajectory_from_spec({"kind": "cosine", "offset": [0], "amplitude": [1], "omgea": 1}, 1)
     with pytest.raises(InvalidInput, match="expected length 2"):

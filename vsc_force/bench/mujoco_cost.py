@@ -20,8 +20,9 @@ from ..exceptions import VscForceError
 
 def _plain_loop(plant, args) -> float:
     """Seconds of ``mj_step`` loops over the samples of ``args``, on a copy of the data."""
-    mujoco = plant._mj
-    model = plant.world.model
+    engine = getattr(plant, "backend", plant)  # the front's MuJoCo engine
+    mujoco = engine._mj
+    model = engine.world.model
     data = mujoco.MjData(model)
     n = max(1, round(args[0][4] / plant.timestep))
     model.opt.timestep = args[0][4] / n

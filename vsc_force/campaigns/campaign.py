@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from pathlib import Path
 from ..scenarios.experiment import build_experiment
 from ..scenarios.results import json_safe
 from .executors import Executor, make_executor
+from .progress import progress_bar
 from .runner import RunTask, ScenarioSource
 from .sampling import METHODS, Parameter, box_parameters, sample_worlds, toml_value
 from .search import SearchResult, search_worst
@@ -54,13 +54,6 @@ def _certificate(experiment) -> dict:
     c = report.contact.as_dict()
     return {"theorem2_holds": bool(c["holds"]), "c6": c["c6"], "reason": c["reason"],
             "gamma_ok": bool(report.gamma_ok), "reaching_time_bound": report.reaching.t_r}
-
-
-def _bar(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="run", file=sys.stderr, disable=not enabled,
-                dynamic_ncols=True, smoothing=0.1)
 
 
 def sweep(scenario: str | Path, samples: int, *, workers: int | None = None,
@@ -132,7 +125,7 @@ def sweep(scenario: str | Path, samples: int, *, workers: int | None = None,
         prior = [r for r in store.rows("sample") if r["index"] < samples]
         passed = sum(passes(r, acceptance) for r in prior)
         count = len(prior)
-        with _bar(len(tasks), f"{base.name} on {executor.name}", progress) as bar:
+        with progress_bar(len(tasks), f"{base.name} on {executor.name}", progress) as bar:
             for row in executor.run(tasks):
                 store.append(row)
                 count += 1
@@ -143,7 +136,7 @@ def sweep(scenario: str | Path, samples: int, *, workers: int | None = None,
         rows = sorted((r for r in store.rows("sample") if r["index"] < samples),
                       key=lambda r: r["index"])
         if search:
-            with _bar(0, f"{base.name} search", progress) as bar:
+            with progress_bar(0, f"{base.name} search", progress) as bar:
                 def grow(k: int) -> None:
                     bar.total += k
                     bar.refresh()

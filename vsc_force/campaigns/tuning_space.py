@@ -46,6 +46,7 @@ from ..scenarios.gains import TUNABLE_KINDS
 from ..scenarios.schema import Scenario
 from ..scenarios.toml_writer import toml_value
 from .executors import Executor
+from .progress import progress_bar
 from .runner import RunTask
 from .sampling import Parameter, World, sample_worlds, world_overrides
 
@@ -268,8 +269,6 @@ class BatchRunner:
 
     def run(self, tasks: Sequence[RunTask], what: str) -> dict[tuple[str, int], dict]:
         """Run the tasks not already in the store; every row by (tag, index)."""
-        from .campaign import _bar  # tqdm, imported on first use
-
         done = {}
         todo = []
         for task in tasks:
@@ -280,7 +279,7 @@ class BatchRunner:
                     done[(task.tag, task.index)] = row
                     continue
             todo.append(task)
-        with _bar(len(todo), f"{self.label} {what}", self.progress) as bar:
+        with progress_bar(len(todo), f"{self.label} {what}", self.progress) as bar:
             for row in self.executor.run(todo):
                 self.store.append(row)
                 done[(row["tag"], row["index"])] = row

@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,9 +25,6 @@ from ..kernels.jit import jit_available
 from ..validation import check_table, integer, real, vector
 from .damping import OFF as NO_DAMPING
 from .damping import DampingSpec, ForceLoopDamping, damping_from_spec
-
-if TYPE_CHECKING:
-    from .controller import VscController
 
 FORCE_INPUT_KEYS = ("range", "hold_samples", "filter_hz", "integral_limit",
                     "conditional_integration", "damping")
@@ -285,7 +281,7 @@ DEFAULT_HORIZON = 60.0
 """Time span over which f_d(t) is sampled for the default reading range [s]."""
 
 
-def condition(controller: VscController, force_input: Mapping | ForceInputSpec | None = None,
+def condition(controller, force_input: Mapping | ForceInputSpec | None = None,
               torque_limits: str | Sequence[float] | None = "urdf",
               sample_time: float | None = None,
               horizon: float = DEFAULT_HORIZON) -> ConditionedController:

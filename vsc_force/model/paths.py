@@ -26,7 +26,7 @@ import numpy as np
 from ..exceptions import InvalidInput
 from ..kernels import layout
 from ..validation import integer, real, vector
-from .trajectories import Trajectory, _vec_or_number
+from .trajectories import _BROADCAST, TRAJECTORY_KINDS, Trajectory, _vec_or_number
 
 
 def _ramp(v: float, tb: float) -> np.ndarray:
@@ -218,3 +218,6 @@ PATH_KINDS = {
                ("radius", "spacing", "speed")),
 }
 """The coverage trajectories' scenario kinds: (class, keys, required keys)."""
+
+TRAJECTORY_KINDS.update(PATH_KINDS)  # registered on import (vsc_force.model imports this)
+_BROADCAST.extend(PATH_KINDS)

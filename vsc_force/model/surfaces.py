@@ -1,11 +1,8 @@
 """Constraint surfaces φ(p) = 0 in world coordinates (Eq. 2) and their stack Φ (Eq. 3).
 
-Sign convention (everywhere in vsc-force): φ(p) > 0 inside the environment's material and
-φ(p) < 0 in free space; the robot pushes along +∇φ and λ > 0 is a push (Section 4); the
-paper's UMS-2 wall is φ = x - α y. Each kind gives φ, ∇φ, ∇²φ, its scenario table and its
-compiled record (:mod:`vsc_force.kernels.layout`); every table also takes the motion keys
-``tilt``/``tilt_axis``/``shift``/``shift_direction`` that misplace the true surface
-against its estimate (Eq. 12, :meth:`Surface.moved`).
+φ > 0 inside the material, φ < 0 in free space, the robot pushes along +∇φ, λ > 0 is a push
+(Section 4). Each kind: φ, ∇φ, ∇²φ, its table, its compiled record; ``tilt``, ``shift``
+misplace the true surface (Eq. 12). Freeform kinds register from :mod:`.freeform`.
 """
 
 from __future__ import annotations
@@ -468,17 +465,13 @@ def _motion(surface: Surface, spec: Mapping) -> Surface:
 def surface_from_spec(spec: Mapping) -> Surface:
     """Build a surface from a scenario table such as ``{kind = "plane", ...}``.
 
-    Besides the kind's keys, every table takes the motion keys of :data:`MOTION_KEYS`:
-    ``tilt`` [deg] about ``tilt_axis`` (default [1, 0, 0]) through the reference point,
-    then ``shift`` [m] (a world vector, or a distance along ``shift_direction``, default
-    a plane's unit normal and [0, 0, 1] for spheres and cylinders).
+    Every table also takes :data:`MOTION_KEYS`: ``tilt`` [deg] about ``tilt_axis``
+    (default [1, 0, 0]) through the reference point, then ``shift`` [m] (a vector, or a
+    distance along ``shift_direction``: a plane's normal, else [0, 0, 1]).
 
     Raises:
-        InvalidSurface: Unknown kind (lists the kinds), missing or unknown keys (lists the
-            valid keys), or invalid parameters.
+        InvalidSurface: Unknown kind, missing or unknown keys (each listed), bad values.
     """
-    from . import freeform  # noqa: F401  (registers the freeform kinds)
-
     kind = check_kind_table(spec, "surface", SURFACE_KINDS,
                             {k: [*v, *MOTION_KEYS] for k, v in _SURFACE_KEYS.items()},
                             _REQUIRED_KEYS, InvalidSurface)

@@ -328,11 +328,6 @@ TRAJECTORY_KINDS = {
 }
 
 
-def _coverage_kinds() -> None:
-    from .paths import PATH_KINDS
-
-    TRAJECTORY_KINDS.update(PATH_KINDS)
-    _BROADCAST.extend(PATH_KINDS)
 _COMMON_KEYS = ("kind", "origin")
 _BROADCAST = ["constant", "circle", "minimum_jerk"]
 
@@ -350,8 +345,6 @@ def trajectory_from_spec(spec: Mapping, dim: int, name: str = "trajectory",
     Raises:
         InvalidInput: Unknown kind or key, missing key, wrong length.
     """
-    if "raster" not in TRAJECTORY_KINDS:
-        _coverage_kinds()
     kind = check_kind_table(
         spec, name, TRAJECTORY_KINDS,
         {k: [*entry[1], *(c for c in _COMMON_KEYS if c != "kind")]

@@ -51,7 +51,12 @@ def cache_key(data: dict, urdf: dict | None, extra: bytes = b"") -> str:
     ``extra``: more bytes the bounds depend on (the sampled desired trajectory, which a
     table trajectory reads from a file).
     """
-    from .. import __version__
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        __version__ = version("vsc-force")
+    except PackageNotFoundError:  # a source tree that is not installed
+        __version__ = "source"
 
     doc = json.dumps({"scenario": data, "urdf": urdf, "version": __version__,
                       "sources": _sources_hash(), "extra": hashlib.sha256(extra).hexdigest()},
