@@ -94,7 +94,8 @@ def test_tiny_frontier_end_to_end(tmp_path):
     result = frontier("ums2_paper", ["vsc", "osc_force"], [1.0, 4.0], samples=2,
                       out=out, overrides=["duration=0.5",
                                           "uncertainty={friction = [0.0, 0.2]}"],
-                      gain_sets=["own"], executor=InProcess(), progress=False)
+                      gain_sets=["own"], executor=InProcess(), progress=False,
+                      all_scales=True)
     doc = json.loads((out / "frontier.json").read_text())
     assert doc == json.loads(json.dumps(result.document))
     assert (out / "frontier.parquet").is_file() and (out / "frontier.png").is_file()

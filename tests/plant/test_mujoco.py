@@ -244,8 +244,11 @@ def test_short_closed_loop_agrees_with_the_rigid_plant(tmp_path):
 
 
 # kinova_plane too: its lift-offs were MuJoCo's J̇ v omission. The [approach] scenarios
-# have MuJoCo runs of their own (tests/scenarios/test_approach_runs.py).
-BUILTINS = [n for n in builtin_names() if not n.endswith("_approach")]
+# have MuJoCo runs of their own (tests/scenarios/test_approach_runs.py), and so do the
+# freeform ones (a 33 s raster and an implicit surface with no MuJoCo geom:
+# tests/scenarios/test_freeform_scenarios.py).
+BUILTINS = [n for n in builtin_names()
+            if not n.endswith("_approach") and n not in ("panda_freeform", "ur5_implicit")]
 # MuJoCo has its own stiff contact: a scenario's compliant [plant.contact] (the realistic
 # ones' light walls) is replaced by the rigid contact on both engines, so that they are
 # compared on the same world.
