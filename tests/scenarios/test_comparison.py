@@ -54,7 +54,11 @@ def test_every_kind_runs_on_every_engine_short(name, kind, engine):
     assert_no_divergence(s, res, 0.01)   # (impedance may lose contact: not a divergence)
 
 
-_FULL = [(name, kind, engine) for name in builtin_names() if not name.endswith("_approach")
+# The freeform scenarios (a 33 s raster, an implicit surface MuJoCo has no geom for) have
+# their own closed-loop tests (tests/scenarios/test_freeform_scenarios.py).
+_FREEFORM = ("panda_freeform", "ur5_implicit")
+_FULL = [(name, kind, engine) for name in builtin_names()
+         if not name.endswith("_approach") and name not in _FREEFORM
          for kind in KINDS for engine in ENGINES]
 
 
