@@ -208,7 +208,8 @@ def run_checked(name, kind, duration=None, nominal=False):
 
 
 # The [approach] scenarios start in free space: only vsc and nominal have a free-space law.
-IN_CONTACT = [n for n in builtin_names() if not n.endswith("_approach")]
+IN_CONTACT = [n for n in builtin_names() if not n.endswith("_approach")
+              and n not in ("panda_freeform", "ur5_implicit")]  # their own tests
 # CI: six in-contact scenarios (every robot and surface kind), each with one of the two
 # baselines, alternating; every kind on every scenario, at full length, is the slow test
 # below.

@@ -56,7 +56,8 @@ def test_uncorrected_contact_friction_fails_the_acceptance():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [
     pytest.param(n, marks=REACHING) if n == "ums2_paper_reaching" else n
-    for n in builtin_names() if not n.endswith("_approach")])
+    for n in builtin_names() if not n.endswith("_approach")
+    and n not in ("panda_freeform", "ur5_implicit")])  # their own MuJoCo test
 def test_contact_friction_meets_the_acceptance(name):
     r = bench.run(name)
     assert r["ok"], r
