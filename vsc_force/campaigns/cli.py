@@ -87,6 +87,22 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _run_options(p: argparse.ArgumentParser, out: str, figure: str) -> None:
+    """The options ``tune`` and ``frontier`` share: sampling, executor, folder, runs."""
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler, e.g. tcp://host:8786 (extra 'cluster')")
+    p.add_argument("--out", metavar="DIR", help=f"output folder (default {out})")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a scenario key for every run; repeatable")
+    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="SECONDS",
+                   help="wall-time limit per run (default 600)")
+    p.add_argument("--no-figures", action="store_true", help=f"skip {figure}")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def _cmd_frontier(args) -> int:
     from .frontier import frontier
 
@@ -144,18 +160,7 @@ def add_frontier_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--all-scales", action="store_true",
                    help="run every kind at every scale (default: not above the first scale "
                         "a kind does not survive)")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler, e.g. tcp://host:8786 (extra 'cluster')")
-    p.add_argument("--out", metavar="DIR", help="output folder (default frontier/NAME)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a scenario key for every run; repeatable")
-    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="SECONDS",
-                   help="wall-time limit per run (default 600)")
-    p.add_argument("--no-figures", action="store_true", help="skip frontier.png")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _run_options(p, "frontier/NAME", "frontier.png")
     p.set_defaults(func=_cmd_frontier)
     return p
 
@@ -209,19 +214,8 @@ def add_tune_parser(sub) -> argparse.ArgumentParser:
                    help=f"kinds to tune: {', '.join(TUNABLE_KINDS)} or all (default vsc)")
     p.add_argument("--worlds", type=int, default=16, metavar="N",
                    help="seeded Sobol worlds besides the box's vertices (default 16)")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    p.add_argument("--workers", type=int, metavar="W", help="local processes (default: cores)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler, e.g. tcp://host:8786 (extra 'cluster')")
-    p.add_argument("--out", metavar="DIR", help="output folder (default tuning/NAME)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a scenario key for every run; repeatable")
-    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
     p.add_argument("--candidates", type=int, default=3, metavar="K",
                    help="admissible scales run on every world per round (default 3)")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="SECONDS",
-                   help="wall-time limit per run (default 600)")
-    p.add_argument("--no-figures", action="store_true", help="skip tuning.png")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _run_options(p, "tuning/NAME", "tuning.png")
     p.set_defaults(func=_cmd_tune)
     return p
