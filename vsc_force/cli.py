@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -179,13 +180,30 @@ def _kernels_cached() -> bool:
     return True
 
 
+_NOTICE_DELAY = 1.0
+"""[s] The compile notice is printed only if the command is still running after this long:
+a refusal found before any compilation stays one line."""
+
+_notices: list[threading.Timer] = []
+
+
 def _announce_compile() -> None:
     """Say so on stderr when the numba kernels will be compiled rather than loaded."""
     from .kernels.jit import jit_available
 
     if jit_available()[0] and not _kernels_cached():
-        print("vsc-force: compiling the numba kernels once (about 25 s) ...", file=sys.stderr,
-              flush=True)
+        timer = threading.Timer(_NOTICE_DELAY, print, ("vsc-force: compiling the numba "
+                                "kernels once (about 25 s) ...",),
+                                {"file": sys.stderr, "flush": True})
+        timer.daemon = True
+        _notices.append(timer)
+        timer.start()
+
+
+def _cancel_notices() -> None:
+    """Stop a compile notice that has not been printed (the command ended first)."""
+    while _notices:
+        _notices.pop().cancel()
 
 
 def _cmd_check(args) -> int:
@@ -419,6 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except VscForceError as err:
+        _cancel_notices()
         message = " ".join(str(err).split())
         print(f"vsc-force: error: {message}", file=sys.stderr)
         return 2
@@ -428,6 +447,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into e.g. `head`
         sys.stderr.close()
         return 0
+    finally:
+        _cancel_notices()
 
 
 if __name__ == "__main__":  # pragma: no cover

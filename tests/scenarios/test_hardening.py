@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 
 import numpy as np
 import pytest
@@ -284,11 +285,30 @@ def test_compile_notice_when_the_cache_is_empty(monkeypatch, capsys, tmp_path):
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))
     monkeypatch.delenv("VSC_FORCE_NO_JIT", raising=False)
+    monkeypatch.setattr(cli, "_NOTICE_DELAY", 0.0)
     cli._announce_compile()
+    timers = list(cli._notices)
+    assert timers
+    for timer in timers:
+        timer.join(5)
     assert "compiling the numba kernels once" in capsys.readouterr().err
+    cli._cancel_notices()
     monkeypatch.setenv("VSC_FORCE_NO_JIT", "1")
     cli._announce_compile()
-    assert capsys.readouterr().err == ""
+    assert not cli._notices and capsys.readouterr().err == ""
+
+
+def test_a_refusal_with_an_empty_kernel_cache_is_one_line(monkeypatch, capsys, tmp_path):
+    import vsc_force.cli as cli
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))
+    monkeypatch.delenv("VSC_FORCE_NO_JIT", raising=False)
+    monkeypatch.setattr(cli, "_NOTICE_DELAY", 0.5, raising=False)
+    assert cli.main(["run", "ums2_paper", "--set", "controller.Kp=-1",
+                     "--out", str(tmp_path / "o")]) == 2
+    time.sleep(0.7)  # a notice not cancelled would have been printed by now
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("vsc-force: error:"), err
 
 
 def test_progress_shows_after_a_few_seconds(capsys, monkeypatch):

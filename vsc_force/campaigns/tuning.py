@@ -153,25 +153,47 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
                      if ok[e.step] and ok[e.step + MARGIN_STEPS]]
             admissible[kind] = [e.step for e in sorted(steps, key=lambda e: e.worst_cost)]
         tried: dict[str, list[int]] = {kind: [] for kind in kinds}
-        for _ in range(MAX_ROUNDS):
-            batch = []
-            for kind, res in results.items():
-                if res.best is not None and res.best.step != 0:
-                    continue  # an admissible scale above 1 met every world
-                fresh = [s for s in admissible[kind] if s not in tried[kind]][:candidates]
-                if not tried[kind] and 0 not in fresh:
-                    fresh.append(0)  # c = 1, the reference
-                batch += [(kind, s) for s in fresh]
-            if not batch:
-                break
+
+        def evaluate(batch: list[tuple[str, int]], what: str) -> None:
             tasks = [task(k, s, tables[(k, s)], w) for k, s in batch for w in box]
-            rows = runner.run(tasks, f"{len(box)} worlds x {len(batch)} gain sets")
+            rows = runner.run(tasks, what)
             for kind, step in batch:
                 tried[kind].append(step)
                 tag = run_tag(kind, step, False, tables[(kind, step)])
                 got = tuple(rows[(tag, w.index)] for w in box if (tag, w.index) in rows)
                 results[kind].worlds.append(Evaluation(kind, step, GRID[step],
                                                        tables[(kind, step)], got))
+
+        # c = 1, the reference, on every world; its worst world ranks the candidates.
+        evaluate([(kind, 0) for kind in kinds], f"{len(box)} worlds x c = 1")
+        probes = {kind: worst_world(results[kind].worlds[0], box) for kind in kinds}
+        probe_tasks = [task(k, s, tables[(k, s)], probes[k]) for k in kinds
+                       for s in admissible[k] if s != 0 and probes[k] is not None]
+        rows = runner.run(probe_tasks, "candidates on c = 1's worst world")
+        for kind in kinds:
+            res, world = results[kind], probes[kind]
+            if world is None:
+                continue
+            res.probe = world.index
+            for s in admissible[kind]:
+                row = rows.get((run_tag(kind, s, False, tables[(kind, s)]), world.index))
+                if row is not None:
+                    res.probe_costs[s] = cost(row) if feasible(row) else math.inf
+            ranked = {s: res.probe_costs.get(s, math.inf) for s in admissible[kind]}
+            admissible[kind].sort(key=lambda s: ranked[s])  # stable: nominal cost breaks ties
+        for kind, res in results.items():
+            fit = [e for e in res.worlds if e.step in admissible[kind] and e.feasible]
+            res.best = min(fit, key=lambda e: e.worst_cost) if fit else None
+        for _ in range(MAX_ROUNDS):
+            batch = []
+            for kind, res in results.items():
+                if res.best is not None and res.best.step != 0:
+                    continue  # an admissible scale above 1 met every world
+                fresh = [s for s in admissible[kind] if s not in tried[kind]][:candidates]
+                batch += [(kind, s) for s in fresh]
+            if not batch:
+                break
+            evaluate(batch, f"{len(box)} worlds x {len(batch)} gain sets")
             for kind, res in results.items():
                 fit = [e for e in res.worlds if e.step in admissible[kind] and e.feasible]
                 res.best = min(fit, key=lambda e: e.worst_cost) if fit else None
@@ -186,6 +208,15 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
                              nominal, seed=seed, worlds=worlds, figures=figures,
                              elapsed=time.perf_counter() - started, executor=executor)
     return Tuning(out=root, scenario=source.spec, results=results, document=document)
+
+
+def worst_world(reference: Evaluation, box: Sequence[World]) -> World | None:
+    """The world of the reference's largest cost (a failed run counts as infinite)."""
+    costs = {r["index"]: cost(r) if feasible(r) else math.inf for r in reference.rows}
+    if not costs:
+        return None
+    index = max(costs, key=lambda i: costs[i])
+    return next((w for w in box if w.index == index), None)
 
 
 def vsc_certificates(base: Scenario, pinned: Sequence[str], table: Mapping) -> dict:
@@ -228,4 +259,5 @@ __all__ = [
     "nominal_overrides",
     "tune",
     "vsc_certificates",
+    "worst_world",
 ]

@@ -73,6 +73,9 @@ def _kind_document(res: KindResult, box, spec, pinned, nominal, omega0: float) -
                   "bandwidth": e.scale * omega0} for e in res.nominal],
         "candidates": [_evaluation(e, box, spec, pinned, nominal) for e in res.worlds],
         "reference": None if ref is None else _evaluation(ref, box, spec, pinned, nominal),
+        "probe": None if res.probe is None else {
+            "world": res.probe,
+            "costs": [{"scale": GRID[s], "cost": c} for s, c in sorted(res.probe_costs.items())]},
         "tuned": None,
         "certificates": res.certificates,
     }

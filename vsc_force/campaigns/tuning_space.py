@@ -109,6 +109,8 @@ class KindResult:
         worlds: Every world's evaluation at the candidate scales.
         best: The tuned scale's evaluation over every world (None: none met the constraints).
         certificates: For the VSC, ``vsc-force check``'s verdicts at the tuned gains.
+        probe: Index of c = 1's worst world, on which the admissible scales are ranked.
+        probe_costs: Each admissible grid step's cost on that world (inf: a constraint failed).
     """
 
     kind: str
@@ -116,6 +118,8 @@ class KindResult:
     worlds: list[Evaluation] = field(default_factory=list)
     best: Evaluation | None = None
     certificates: dict | None = None
+    probe: int | None = None
+    probe_costs: dict[int, float] = field(default_factory=dict)
 
 
 def feasible(row: Mapping) -> bool:
