@@ -304,8 +304,10 @@ def test_a_refusal_with_an_empty_kernel_cache_is_one_line(monkeypatch, capsys, t
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty"))
     monkeypatch.delenv("VSC_FORCE_NO_JIT", raising=False)
     monkeypatch.setattr(cli, "_NOTICE_DELAY", 0.5, raising=False)
-    assert cli.main(["run", "ums2_paper", "--set", "controller.Kp=-1",
-                     "--out", str(tmp_path / "o")]) == 2
+    bad = tmp_path / "bad.urdf"  # refused while the experiment is built
+    bad.write_text('<robot name="x"><link name="a"/><joint name="j" type="revolute">'
+                   '<parent link="a"/><child link="b"/></joint></robot>')
+    assert cli.main(["check", "ums2_paper", "--set", f'robot.model="{bad}"']) == 2
     time.sleep(0.7)  # a notice not cancelled would have been printed by now
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vsc-force: error:"), err
