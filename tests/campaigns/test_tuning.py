@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from vsc_force.campaigns.executors import InProcess
+from vsc_force.campaigns.sampling import World
 from vsc_force.campaigns.tuning import (
     GRID,
     LAYER_MARGIN,
@@ -22,8 +23,10 @@ from vsc_force.campaigns.tuning import (
     gain_table,
     nominal_overrides,
     tune,
+    worst_world,
 )
 from vsc_force.campaigns.tuning_report import tuned_document
+from vsc_force.campaigns.tuning_space import Evaluation
 from vsc_force.exceptions import CampaignError, ScenarioError, VscForceError
 from vsc_force.scenarios.schema import Scenario, tomllib
 from vsc_force.scenarios.toml_writer import dumps, replace_tables
@@ -44,6 +47,16 @@ def test_cost_is_position_in_mm_plus_force_in_percent_of_fd():
     # never reached: the whole run's error counts
     assert cost(_row(max_position_error=math.nan)) == pytest.approx(0.2 + 1.0)
     assert cost(_row(rms_true_force_error=None)) == math.inf
+
+
+def test_the_ranking_world_is_the_references_worst_and_a_failure_is_worst():
+    box = [World(i, (float(i),), ()) for i in range(4)]
+    rows = tuple(_row(index=i, max_position_error=e) for i, e in
+                 enumerate((1e-4, 5e-4, 2e-4, 3e-4)))
+    assert worst_world(Evaluation("vsc", 0, 1.0, {}, rows), box).index == 1
+    rows = (*rows[:2], _row(index=2, contact_lost=True), rows[3])
+    assert worst_world(Evaluation("vsc", 0, 1.0, {}, rows), box).index == 2
+    assert worst_world(Evaluation("vsc", 0, 1.0, {}, ()), box) is None
 
 
 @pytest.mark.parametrize("change, ok", [
