@@ -44,8 +44,8 @@ def _timers(package: str, name: str, duration: float):
     def step():
         c, t0 = e.controller, time.process_time()
         for _ in range(10):
+            c.reset()  # the states' times start over (the controller refuses going back)
             for t, q, v, f, _tau in states:
-                c._last_t = None
                 c.step(t, q, v, f)
         return (time.process_time() - t0) / (10 * len(states))
 
