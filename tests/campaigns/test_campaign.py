@@ -248,3 +248,36 @@ def test_a_failed_or_slow_run_is_a_row_not_an_exception():
     slow = run_task(RunTask(source, ("duration=0.05",), 1, "sample", (), (), timeout=1e-6))
     assert slow["status"] == "timeout" and "timeout" in slow["message"]
     assert badness(bad, ACC) == badness(slow, ACC) == math.inf
+
+
+def test_force_settle_time_leaves_the_contacts_loading_out_of_the_force_criterion():
+    from vsc_force import Scenario, build_experiment, simulate
+    from vsc_force.campaigns.summary import force_error_ratio, passes
+
+    # ums2_realistic: the compliant wall starts unloaded (f_true = 0 against f_d = 40 N).
+    over = ["duration=0.3", "uncertainty={}"]
+    plain = simulate(build_experiment(Scenario.load("ums2_realistic", over)),
+                     analyse=False).summary()
+    assert "rms_true_force_error_settled" not in plain
+    settled = simulate(build_experiment(Scenario.load(
+        "ums2_realistic", [*over, "acceptance.force_settle_time=0.05"])),
+        analyse=False).summary()
+    whole, late = settled["rms_true_force_error"], settled["rms_true_force_error_settled"]
+    assert whole == pytest.approx(plain["rms_true_force_error"], rel=1e-12)
+    assert late < 0.5 * whole  # the first 50 ms dominate the whole run's rms
+    robot = build_experiment(Scenario.load("ums2_realistic", over)).robot
+    row = {"status": "ok", **metrics_of(settled, np.zeros((2, 2)), robot)}
+    assert force_error_ratio(row) == pytest.approx(late / row["mean_desired_force"])
+    strict = Acceptance(max_rms_force_error_ratio=0.5 * (whole + late)
+                        / row["mean_desired_force"])
+    assert passes(row, strict)  # judged on the settled error
+    row["rms_true_force_error_settled"] = math.nan  # a run given no settling time
+    assert not passes(row, strict)
+
+
+def test_force_settle_time_must_not_be_negative():
+    from vsc_force import Scenario
+    from vsc_force.exceptions import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"acceptance\.force_settle_time must be non-negative"):
+        Scenario.load("ums2_paper", ["acceptance.force_settle_time=-1"])

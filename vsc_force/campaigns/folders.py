@@ -76,7 +76,7 @@ def read_campaign(folder: str | os.PathLike, first: int | None = None) -> Campai
     if summary is not None and "acceptance" in summary:
         a = summary["acceptance"]
         acceptance = Acceptance(a["max_position_error"], a["max_rms_force_error_ratio"],
-                                a["contact_kept"])
+                                a["contact_kept"], a.get("force_settle_time", 0.0))
     else:
         acceptance = Acceptance.of(Scenario.load(manifest["scenario"]).data)
     return CampaignFolder(folder, manifest, summary, rows, acceptance)

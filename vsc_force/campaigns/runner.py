@@ -32,9 +32,10 @@ METRICS = ("max_position_error", "rms_force_error", "rms_force_error_ratio", "mi
            "contact_lost", "diverged", "torque_saturation", "max_abs_torque",
            "reaching_time", "rms_true_force_error", "max_true_force_error",
            "min_true_force", "max_position_error_whole_run", "mean_desired_force",
-           "wall_time")
+           "rms_true_force_error_settled", "wall_time")
 """Metric columns of a run row (``max_position_error`` is max |e_p| after reaching [m];
-the ``true`` force metrics are of the robot's force T F, not of the sensor's reading)."""
+the ``true`` force metrics are of the robot's force T F, not of the sensor's reading;
+``rms_true_force_error_settled`` from ``[acceptance] force_settle_time`` on, NaN without)."""
 
 
 @dataclass(frozen=True)
@@ -129,7 +130,8 @@ def _nan_metrics() -> dict:
             "diverged": False, "torque_saturation": math.nan, "max_abs_torque": math.nan,
             "reaching_time": math.nan, "rms_true_force_error": math.nan,
             "max_true_force_error": math.nan, "min_true_force": math.nan,
-            "max_position_error_whole_run": math.nan, "mean_desired_force": math.nan}
+            "max_position_error_whole_run": math.nan, "mean_desired_force": math.nan,
+            "rms_true_force_error_settled": math.nan}
 
 
 def _num(value) -> float:
@@ -157,6 +159,7 @@ def metrics_of(summary: dict, tau: np.ndarray, robot: Robot) -> dict:
         "min_true_force": _num(summary.get("min_true_force")),
         "max_position_error_whole_run": _num(summary.get("max_abs_position_error")),
         "mean_desired_force": mean_fd,
+        "rms_true_force_error_settled": _num(summary.get("rms_true_force_error_settled")),
     }
     if "approach_status" in summary:  # [approach]: judged from settling on
         out.update(campaign_metrics(summary))

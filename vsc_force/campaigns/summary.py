@@ -28,11 +28,14 @@ class Acceptance:
         max_position_error: Largest max |e_p| after reaching [m].
         max_rms_force_error_ratio: Largest rms e_f / mean |f_d| [-].
         contact_kept: Whether losing contact fails a run.
+        force_settle_time: The force criterion counts from this time on [s] (0: from
+            reaching), so that a contact's loading transient can be left out.
     """
 
     max_position_error: float = 2e-3
     max_rms_force_error_ratio: float = 0.05
     contact_kept: bool = True
+    force_settle_time: float = 0.0
 
     @classmethod
     def of(cls, data: Mapping) -> Acceptance:
@@ -40,15 +43,20 @@ class Acceptance:
         spec = data.get("acceptance", {})
         return cls(float(spec.get("max_position_error", 2e-3)),
                    float(spec.get("max_rms_force_error_ratio", 0.05)),
-                   bool(spec.get("contact_kept", True)))
+                   bool(spec.get("contact_kept", True)),
+                   float(spec.get("force_settle_time", 0.0)))
 
 
 def force_error_ratio(row: Mapping) -> float | None:
     """The run's rms e_f / mean |f_d| [-].
 
-    Of the robot's true force where the row has it, else of the reading.
+    Of the robot's true force where the row has it (from ``[acceptance]
+    force_settle_time`` on where the run was given one), else of the reading.
     """
     true, mean_fd = row.get("rms_true_force_error"), row.get("mean_desired_force")
+    settled = row.get("rms_true_force_error_settled")
+    if settled is not None and math.isfinite(settled):
+        true = settled
     if true is not None and mean_fd is not None and math.isfinite(true) and \
             math.isfinite(mean_fd) and mean_fd > 0:
         return true / mean_fd
@@ -141,7 +149,8 @@ def summarize(rows: Sequence[Mapping], params: Sequence[Parameter], spec: str,
         "contact_lost": int(sum(bool(r.get("contact_lost")) for r in rows)),
         "acceptance": {"max_position_error": acceptance.max_position_error,
                        "max_rms_force_error_ratio": acceptance.max_rms_force_error_ratio,
-                       "contact_kept": acceptance.contact_kept},
+                       "contact_kept": acceptance.contact_kept,
+                       "force_settle_time": acceptance.force_settle_time},
         "max_position_error_max": extreme("max_position_error", max),
         "rms_force_error_ratio_max": extreme("rms_force_error_ratio", max),
         "min_force_min": extreme("min_force", min),

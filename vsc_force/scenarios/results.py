@@ -131,6 +131,11 @@ class SimulationResult:
             out["rms_true_force_error_ratio"] = (
                 out["rms_true_force_error"] / mean_fd
                 if out["rms_true_force_error"] is not None and mean_fd > 0 else None)
+            settle = float(self.scenario.get("acceptance", {}).get("force_settle_time", 0.0))
+            if settle > 0:  # [acceptance] force_settle_time: the contact's loading left out
+                settled = after & (t >= settle)
+                out["rms_true_force_error_settled"] = (rms(e_true, settled)
+                                                       if np.any(settled) else None)
         out.update(self.info)
         return json_safe(out)
 

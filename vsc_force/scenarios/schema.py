@@ -147,7 +147,7 @@ SCHEMA: dict[str, Any] = {
     },
     "acceptance": {  # pass/fail of one run in a campaign (vsc-force sweep)
         "max_position_error": NUMBER, "max_rms_force_error_ratio": NUMBER,
-        "contact_kept": BOOL,
+        "contact_kept": BOOL, "force_settle_time": NUMBER,
     },
 }
 
@@ -173,7 +173,7 @@ DEFAULTS: dict[str, Any] = {
     "analysis": {"time_samples": 41, "max_world_samples": 256, "max_condition": 1e8,
                  "warn_condition": 1e3},
     "acceptance": {"max_position_error": 2e-3, "max_rms_force_error_ratio": 0.05,
-                   "contact_kept": True},
+                   "contact_kept": True, "force_settle_time": 0.0},
 }
 
 MAX_SUBSTEPS = 1000
@@ -557,6 +557,8 @@ def _check_ranges(data: Mapping) -> None:
             positive(f"controller.bounds.{key}", value, strict=False)
     for key in ("max_position_error", "max_rms_force_error_ratio"):
         positive(f"acceptance.{key}", data["acceptance"][key])
+    positive("acceptance.force_settle_time", data["acceptance"]["force_settle_time"],
+             strict=False)
     analysis = data["analysis"]
     positive("analysis.warn_condition", analysis["warn_condition"])
     if not 2 <= analysis["time_samples"] <= MAX_TIME_SAMPLES:
