@@ -124,3 +124,20 @@ def test_frontier_on_a_dask_cluster_gives_the_same_table(tmp_path, dask_cluster)
     remote = frontier("ums2_paper", out=tmp_path / "dask", scheduler=dask_cluster, **args)
     assert "Dask" in remote.document["executor"] or "dask" in remote.document["executor"]
     assert _comparable(local.document) == _comparable(remote.document)
+
+
+def test_every_run_carries_the_users_overrides():
+    import math
+
+    from vsc_force.campaigns.frontier import _scale_level, _scale_tasks
+    from vsc_force.campaigns.runner import ScenarioSource, run_task
+
+    over = ["duration=0.05", "acceptance.force_settle_time=0.02"]
+    base = Scenario.load("ums2_paper", over)
+    level = _scale_level(base, 1.0, over)
+    tasks = _scale_tasks(ScenarioSource.of("ums2_paper"), base, level, "vsc", "own", 2, 0,
+                         None, over)
+    assert len(tasks) == 2 and all(t.base_overrides[:2] == tuple(over) for t in tasks)
+    row = run_task(tasks[0])
+    assert row["status"] == "ok", row["message"]
+    assert math.isfinite(row["rms_true_force_error_settled"])  # the --set reached the run

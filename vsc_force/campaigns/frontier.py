@@ -248,7 +248,7 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
             level.setdefault("rows", {})
             tasks = [t for kind, gains in sets
                      for t in _scale_tasks(source, base, level, kind, gains, samples, seed,
-                                           timeout)]
+                                           timeout, overrides)]
             rows = runner.run(tasks, f"scale {s:g}: {len(tasks)} runs")
             for t in tasks:
                 row = rows.get((t.tag, t.index))
@@ -334,13 +334,19 @@ def _scale_level(base: Scenario, s: float, overrides: Sequence[str]) -> dict:
 
 
 def _scale_tasks(source, base: Scenario, level: Mapping, kind: str, gains: str,
-                 samples: int, seed: int, timeout) -> list[RunTask]:
-    """The runs of one kind and gain set at one scale: the same worlds for every kind."""
+                 samples: int, seed: int, timeout,
+                 overrides: Sequence[str] = ()) -> list[RunTask]:
+    """The runs of one kind and gain set at one scale: the same worlds for every kind.
+
+    Every run carries the user's ``overrides`` first (``--set``), then the scale's box,
+    the kind, the gain set and the pinned bounds.
+    """
     box = level["box"]
     params = [Parameter(p.path, p.lo, p.hi) for p in box]
     worlds = sample_worlds(base.with_overrides([level["box_override"]]), samples, seed,
                            "sobol", params)
-    ov = [level["box_override"], f"controller.kind={kind}", f"controller.gains={gains}"]
+    ov = [*overrides, level["box_override"], f"controller.kind={kind}",
+          f"controller.gains={gains}"]
     bounds = level["bounds"] or level.get("fallback_bounds")
     if bounds is not None:
         ov.append(f"controller.bounds={toml_value(bounds)}")
