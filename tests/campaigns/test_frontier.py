@@ -141,3 +141,20 @@ def test_every_run_carries_the_users_overrides():
     row = run_task(tasks[0])
     assert row["status"] == "ok", row["message"]
     assert math.isfinite(row["rms_true_force_error_settled"])  # the --set reached the run
+
+
+def test_a_kind_stops_where_its_pass_rate_falls_below_the_level():
+    from vsc_force.campaigns.frontier import failed_scale, min_certifying_samples
+    from vsc_force.campaigns.summary import Acceptance
+
+    ok = {"status": "ok", "contact_lost": False, "max_position_error": 1e-4,
+          "rms_force_error_ratio": 0.01}
+    bad = {**ok, "contact_lost": True}
+    acc = Acceptance()
+    # 16 of 16: the interval's lower end is 79 % (< 90 %), but the kind goes on
+    assert not failed_scale([ok] * 16, acc)
+    assert not failed_scale([ok] * 9 + [bad], acc)  # 90 %
+    assert failed_scale([ok] * 8 + [bad] * 2, acc)
+    n = min_certifying_samples()
+    assert n == 36 and 0.025 ** (1 / n) >= 0.9 > 0.025 ** (1 / (n - 1))
+    assert clopper_pearson(n, n)[0] >= 0.9 > clopper_pearson(n - 1, n - 1)[0]

@@ -104,7 +104,7 @@ def _run_options(p: argparse.ArgumentParser, out: str, figure: str) -> None:
 
 
 def _cmd_frontier(args) -> int:
-    from .frontier import frontier
+    from .frontier import FRONTIER_LEVEL, frontier, min_certifying_samples
 
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
@@ -127,6 +127,10 @@ def _cmd_frontier(args) -> int:
         print(f"  warning: gamma < 1 (Eq. 20) stops holding at s = "
               f"{doc['gamma_limit_scale']:g}; the VSC's guarantees do not cover the scales "
               "from there on")
+    if doc["samples"] < min_certifying_samples():
+        print(f"  warning: {doc['samples']} worlds per scale cannot give s* (a 95 % interval's "
+              f"lower end reaches {FRONTIER_LEVEL:.0%} only from {min_certifying_samples()} "
+              "worlds, all passing): the table shows the pass rates")
     if doc["not_tuned"]:
         print(f"  warning: no tuned gains for {doc['not_tuned']} (vsc-force tune found no "
               "scale meeting the constraints, or was not run): their tuned rows are left out")

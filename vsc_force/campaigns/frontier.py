@@ -266,12 +266,10 @@ def frontier(scenario: str | Path, kinds: Sequence[str] = ("vsc", "osc_force", "
                 levels[s]["fallback_bounds"] = levels[valid[-1]]["bounds"]
                 levels[s]["fallback_scale"] = valid[-1]
             run_scale(s, [x for x in every if x not in stopped])
-            if not all_scales:  # s* ignores scales above a failed one: do not run them
+            if not all_scales:  # a kind that failed here is not run at larger scales
                 for kind, gains in every:
                     rows = levels[s]["rows"].get(f"{kind}.{gains}")
-                    if rows is not None and clopper_pearson(
-                            sum(passes(r, acceptance) for r in rows),
-                            len(rows))[0] < FRONTIER_LEVEL:
+                    if rows is not None and failed_scale(rows, acceptance):
                         stopped.add((kind, gains))
         for _ in range(max(0, int(bisect))):  # between s* and the next scale run
             added = False
@@ -333,6 +331,24 @@ def _scale_level(base: Scenario, s: float, overrides: Sequence[str]) -> dict:
     return level
 
 
+def failed_scale(rows: Sequence[Mapping], acceptance: Acceptance) -> bool:
+    """A kind failed a scale: its pass rate there is below the frontier level.
+
+    The point estimate, not the interval's lower end, so that a run of fewer worlds than
+    the level can certify (:func:`min_certifying_samples`) still follows the pass rate up
+    the scales instead of stopping at the first one.
+    """
+    return sum(passes(r, acceptance) for r in rows) < FRONTIER_LEVEL * len(rows)
+
+
+def min_certifying_samples(level: float = FRONTIER_LEVEL) -> int:
+    """The fewest worlds whose 95 % interval can reach ``level`` (all passing): 35 for 90 %."""
+    n = 1
+    while clopper_pearson(n, n)[0] < level:
+        n += 1
+    return n
+
+
 def _scale_tasks(source, base: Scenario, level: Mapping, kind: str, gains: str,
                  samples: int, seed: int, timeout,
                  overrides: Sequence[str] = ()) -> list[RunTask]:
@@ -359,12 +375,15 @@ def _scale_tasks(source, base: Scenario, level: Mapping, kind: str, gains: str,
 
 __all__ = [
     "DEFAULT_SCALES",
+    "FRONTIER_LEVEL",
     "TUNABLE_KINDS",
     "Frontier",
     "ScaledParameter",
     "box_override",
+    "failed_scale",
     "frontier",
     "frontier_scale",
+    "min_certifying_samples",
     "nominal_value",
     "scale_summary",
     "scaled_box",
