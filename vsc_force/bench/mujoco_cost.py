@@ -20,7 +20,7 @@ from ..exceptions import VscForceError
 
 def _plain_loop(plant, args) -> float:
     """Seconds of ``mj_step`` loops over the samples of ``args``, on a copy of the data."""
-    engine = getattr(plant, "backend", plant)  # the front's MuJoCo engine
+    engine = plant.backend  # the front's MuJoCo engine
     mujoco = engine._mj
     model = engine.world.model
     data = mujoco.MjData(model)

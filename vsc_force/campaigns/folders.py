@@ -74,9 +74,7 @@ def read_campaign(folder: str | os.PathLike, first: int | None = None) -> Campai
             rows.append(row)
     rows.sort(key=lambda r: r["index"])
     if summary is not None and "acceptance" in summary:
-        a = summary["acceptance"]
-        acceptance = Acceptance(a["max_position_error"], a["max_rms_force_error_ratio"],
-                                a["contact_kept"], a.get("force_settle_time", 0.0))
+        acceptance = Acceptance.of(summary)  # the thresholds the campaign was judged by
     else:
         acceptance = Acceptance.of(Scenario.load(manifest["scenario"]).data)
     return CampaignFolder(folder, manifest, summary, rows, acceptance)

@@ -342,7 +342,7 @@ def failed_scale(rows: Sequence[Mapping], acceptance: Acceptance) -> bool:
 
 
 def min_certifying_samples(level: float = FRONTIER_LEVEL) -> int:
-    """The fewest worlds whose 95 % interval can reach ``level`` (all passing): 35 for 90 %."""
+    """The fewest worlds whose 95 % interval can reach ``level`` (all passing): 36 for 90 %."""
     n = 1
     while clopper_pearson(n, n)[0] < level:
         n += 1

@@ -164,6 +164,11 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
                 results[kind].worlds.append(Evaluation(kind, step, GRID[step],
                                                        tables[(kind, step)], got))
 
+        def choose() -> None:  # the admissible scale of lowest worst-world cost so far
+            for kind, res in results.items():
+                fit = [e for e in res.worlds if e.step in admissible[kind] and e.feasible]
+                res.best = min(fit, key=lambda e: e.worst_cost) if fit else None
+
         # c = 1, the reference, on every world; its worst world ranks the candidates.
         evaluate([(kind, 0) for kind in kinds], f"{len(box)} worlds x c = 1")
         probes = {kind: worst_world(results[kind].worlds[0], box) for kind in kinds}
@@ -179,11 +184,9 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
                 row = rows.get((run_tag(kind, s, False, tables[(kind, s)]), world.index))
                 if row is not None:
                     res.probe_costs[s] = cost(row) if feasible(row) else math.inf
-            ranked = {s: res.probe_costs.get(s, math.inf) for s in admissible[kind]}
-            admissible[kind].sort(key=lambda s: ranked[s])  # stable: nominal cost breaks ties
-        for kind, res in results.items():
-            fit = [e for e in res.worlds if e.step in admissible[kind] and e.feasible]
-            res.best = min(fit, key=lambda e: e.worst_cost) if fit else None
+            # stable: the nominal-world order breaks ties; unranked scales go last
+            admissible[kind].sort(key=lambda s: res.probe_costs.get(s, math.inf))
+        choose()
         for _ in range(MAX_ROUNDS):
             batch = []
             for kind, res in results.items():
@@ -194,9 +197,7 @@ def tune(scenario: str | Path, kinds: Sequence[str] = ("vsc",), *, worlds: int =
             if not batch:
                 break
             evaluate(batch, f"{len(box)} worlds x {len(batch)} gain sets")
-            for kind, res in results.items():
-                fit = [e for e in res.worlds if e.step in admissible[kind] and e.feasible]
-                res.best = min(fit, key=lambda e: e.worst_cost) if fit else None
+            choose()
     finally:
         if own:
             executor.close()
